@@ -1,0 +1,1 @@
+"""stiffmill.adapters -- packaging for other tools: resource files, robot programs, plots, the FMU builder."""

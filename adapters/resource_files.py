@@ -1,0 +1,126 @@
+"""Read a robot resource (URDF + resource.json: OPW parameters, mass table, compliance, tools).
+
+Bundled robots live in ``adapters/robots/<name>/``; any folder with the same two files works.
+Every error names the file and the field.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from stiffmill.core.compliance import COEFFICIENT_NAMES, JointCompliance
+from stiffmill.core.errors import InputError
+from stiffmill.core.resource import Resource
+from stiffmill.core.robot import LinkMasses, OpwParameters, Robot, Tool, kinematics_from_urdf
+
+from .units import deg_to_rad, mm_to_m, pose_from_xyz_mm_rpy_deg
+
+__all__ = ["ROBOTS_DIR", "bundled_robots", "load_robot", "load_tool", "load_compliance", "load_resource",
+           "read_resource_json"]
+
+ROBOTS_DIR = Path(__file__).parent / "robots"
+
+
+def bundled_robots() -> list[str]:
+    """Names of the robots shipped with stiffmill."""
+    return sorted(p.parent.name for p in ROBOTS_DIR.glob("*/resource.json"))
+
+
+def _robot_dir(robot: str | Path) -> Path:
+    p = Path(robot)
+    if p.is_dir():
+        return p
+    if (ROBOTS_DIR / str(robot)).is_dir():
+        return ROBOTS_DIR / str(robot)
+    raise InputError("resource.robot", str(robot),
+                     f"is neither a folder nor a bundled robot ({', '.join(bundled_robots())})")
+
+
+def read_resource_json(robot: str | Path) -> tuple[Path, dict]:
+    """(path, parsed resource.json) of a robot folder or bundled robot name."""
+    path = _robot_dir(robot) / "resource.json"
+    try:
+        return path, json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError("resource.robot", str(robot), f"has no {path.name}") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}", f"line {exc.lineno}", f"is not valid JSON: {exc.msg}") from None
+
+
+def _field(doc: dict, key: str, where: str):
+    try:
+        return doc[key]
+    except (KeyError, TypeError):
+        raise InputError(f"{where}.{key}", None, "is missing") from None
+
+
+def load_robot(robot: str | Path = "kuka_kr270_r2700_ultra") -> Robot:
+    """The robot (kinematics from its URDF, OPW parameters, Table A1 masses) of a robot folder."""
+    path, doc = read_resource_json(robot)
+    where = str(path)
+    urdf_path = path.parent / _field(doc, "urdf", where)
+    if urdf_path.resolve().parent != path.parent.resolve():
+        raise InputError(f"{where}.urdf", str(urdf_path), "must name a file in the robot's own folder")
+    try:
+        urdf = urdf_path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"{where}.urdf", str(urdf_path), f"cannot be read: {exc.strerror}") from None
+    kin = kinematics_from_urdf(urdf, doc.get("flange_link", "tool0"))
+    o = _field(doc, "opw", where)
+    try:
+        opw = OpwParameters(*(float(mm_to_m(_field(o, f"{n}_mm", f"{where}.opw")))
+                              for n in ("a1", "a2", "b", "c1", "c2", "c3", "c4")),
+                            offsets=tuple(deg_to_rad(_field(o, "offsets_deg", f"{where}.opw"))),
+                            signs=tuple(_field(o, "signs", f"{where}.opw")))
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{where}.opw", o, str(exc)) from None
+    links = _field(_field(doc, "mass_table", where), "links", f"{where}.mass_table")
+    if len(links) != 6:
+        raise InputError(f"{where}.mass_table.links", len(links), "needs one entry per joint (6)")
+    by_joint = {e.get("joint"): e for e in links}
+    masses, com, frames = [], [], []
+    for i, name in enumerate(kin.joint_names):
+        e = by_joint.get(name)
+        w = f"{where}.mass_table.links[{name}]"
+        if e is None:
+            raise InputError(f"{where}.mass_table.links", name, "no entry for this URDF joint")
+        masses.append(_field(e, "mass_kg", w))
+        com.append(mm_to_m(_field(e, "com_mm", w)))
+        frames.append(pose_from_xyz_mm_rpy_deg(e.get("frame_xyz_mm", [0, 0, 0]), e.get("frame_rpy_deg", [0, 0, 0])))
+    link_masses = LinkMasses.from_table(np.array(masses, dtype=float), np.array(com), np.array(frames))
+    return Robot(str(doc.get("name", path.parent.name)), kin, opw, link_masses)
+
+
+def load_compliance(robot: str | Path = "kuka_kr270_r2700_ultra", torque_unit: str | None = None) -> JointCompliance:
+    """Joint compliance tables (Eq. 6) of a robot folder, optionally read in another torque unit."""
+    path, doc = read_resource_json(robot)
+    c = _field(doc, "compliance", str(path))
+    where = f"{path}.compliance"
+    coeffs = _field(c, "coefficients", where)
+    table = np.array([_field(coeffs, n, f"{where}.coefficients") for n in COEFFICIENT_NAMES], dtype=float).T
+    return JointCompliance(table, np.array(_field(c, "s_min", where), dtype=float),
+                           np.array(_field(c, "s_max", where), dtype=float),
+                           torque_unit or _field(c, "torque_unit", where))
+
+
+def load_tool(robot: str | Path = "kuka_kr270_r2700_ultra", tool: str = "spindle_across_a6") -> Tool:
+    """A tool defined in a robot folder's resource.json."""
+    path, doc = read_resource_json(robot)
+    tools = _field(doc, "tools", str(path))
+    if tool not in tools:
+        raise InputError(f"{path}.tools", tool, f"unknown tool; defined: {', '.join(sorted(tools))}")
+    t = tools[tool]
+    w = f"{path}.tools.{tool}"
+    f = _field(t, "flange_to_tcp", w)
+    return Tool(tool, pose_from_xyz_mm_rpy_deg(_field(f, "xyz_mm", f"{w}.flange_to_tcp"),
+                                               _field(f, "rpy_deg", f"{w}.flange_to_tcp")),
+                float(_field(t, "mass_kg", w)), mm_to_m(_field(t, "com_mm", w)))
+
+
+def load_resource(robot: str | Path = "kuka_kr270_r2700_ultra", tool: str = "spindle_across_a6",
+                  base_in_world: np.ndarray | None = None, torque_unit: str | None = None) -> Resource:
+    """Robot, tool and compliance of a robot folder as a :class:`~stiffmill.core.resource.Resource`."""
+    return Resource(load_robot(robot), load_tool(robot, tool), load_compliance(robot, torque_unit),
+                    np.eye(4) if base_in_world is None else base_in_world)

@@ -1,0 +1,178 @@
+"""The state cost of the RMP space, seed Eq. (7)-(11).
+
+For states (k, delta_alpha)::
+
+    f(k, da) = T_W^proc(k, da) = T_W^p(k) T_p^proc(da)            Eq. (7)  -> TCP pose
+    q        = IK(TCP pose)    (one chosen configuration, KUKA Status)
+    tau      = joint torques (process force + weights)            Eq. (3)-(5)
+    dq       = f_compl(tau)                                       Eq. (8)
+    dx       = FK(q + dq) - FK(q)   at the TCP                    Eq. (9)
+    cost     = |dx|                                               Eq. (10)-(11)
+
+States the configuration cannot reach, or reaches only outside the joint limits, are marked with a
+:class:`StateStatus` and get ``cost = nan``; nothing is guessed for them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+
+from ._checks import finite_array
+from .compliance import joint_deflections
+from .errors import InputError, ShapeError
+from .ik import N_BRANCHES, inverse_kinematics, within_limits
+from . import _kernel
+from .statics import tcp_in_joint6, torques_soa
+from .task import MillingTask
+
+__all__ = ["StateStatus", "StateCosts", "CostMap", "tcp_frames", "state_cost", "cost_map"]
+
+
+class StateStatus(IntEnum):
+    """Why a state has (or has no) cost."""
+
+    VALID = 0
+    UNREACHABLE = 1  # no IK solution for the chosen configuration
+    JOINT_LIMIT = 2  # a solution, but outside the joint limits
+
+
+@dataclass(frozen=True)
+class StateCosts:
+    """State costs of N states. Arrays are nan where ``status != VALID``.
+
+    Attributes
+    ----------
+    k, dalpha : (N,) float  (dalpha in rad)
+    cost_m : (N,) float -- |dx| (m), Eq. (10)
+    deviation_m : (N, 3) float -- dx at the TCP in the robot base frame (m), Eq. (9)
+    q : (N, 6) float -- nominal joint values (rad)
+    tau_nm : (N, 6) float -- joint torques (N.m), Eq. (5)
+    dq : (N, 6) float -- joint deflections (rad), Eq. (8)
+    force_base_n : (N, 3) float -- process force at the TCP in the base frame (N)
+    status : (N,) StateStatus values
+    configuration : int -- the KUKA Status used for IK
+    """
+
+    k: np.ndarray
+    dalpha: np.ndarray
+    cost_m: np.ndarray
+    deviation_m: np.ndarray
+    q: np.ndarray
+    tau_nm: np.ndarray
+    dq: np.ndarray
+    force_base_n: np.ndarray
+    status: np.ndarray
+    configuration: int
+
+    @property
+    def valid(self) -> np.ndarray:
+        """(N,) bool."""
+        return self.status == StateStatus.VALID
+
+
+@dataclass(frozen=True)
+class CostMap:
+    """State costs over a (k, delta_alpha) grid: every array has shape (nk, na, ...)."""
+
+    k: np.ndarray
+    dalpha: np.ndarray
+    cost_m: np.ndarray
+    deviation_m: np.ndarray
+    q: np.ndarray
+    status: np.ndarray
+    configuration: int
+
+    @property
+    def valid(self) -> np.ndarray:
+        """(nk, na) bool."""
+        return self.status == StateStatus.VALID
+
+
+def tcp_frames(task: MillingTask, k, dalpha) -> np.ndarray:
+    """Eq. (7): f(k, delta_alpha) = T_W^p(k) T_p^proc(delta_alpha), world frame; broadcast -> (..., 4, 4)."""
+    k, da = np.broadcast_arrays(np.asarray(k, dtype=float), np.asarray(dalpha, dtype=float))
+    lo, hi = task.process.frame_constraints.dalpha_bounds
+    da = finite_array("dalpha", da)
+    if np.any(da < lo - 1e-12) or np.any(da > hi + 1e-12):
+        bad = da[(da < lo - 1e-12) | (da > hi + 1e-12)].ravel()[0]
+        raise InputError("dalpha", float(bad), f"outside the process bounds [{lo:.6g}, {hi:.6g}] rad")
+    return task.product.frame(k) @ task.process.frame_constraints.process_frame(da)
+
+
+def _check_configuration(configuration) -> int:
+    if isinstance(configuration, bool) or not isinstance(configuration, (int, np.integer)) \
+            or not 0 <= int(configuration) < N_BRANCHES:
+        raise InputError("configuration", configuration, "must be a KUKA Status 0..7")
+    return int(configuration)
+
+
+def state_cost(task: MillingTask, k, dalpha, configuration: int) -> StateCosts:
+    """State cost (Eq. 7-11) of the states (k, dalpha); k and dalpha broadcast and are flattened to (N,).
+
+    Parameters
+    ----------
+    k : array_like
+        Product DoF, within [0, n l].
+    dalpha : array_like
+        Process DoF (rad), within the process bounds.
+    configuration : int
+        KUKA Status of the IK branch to use (0..7).
+    """
+    configuration = _check_configuration(configuration)
+    k, da = np.broadcast_arrays(np.asarray(k, dtype=float), np.asarray(dalpha, dtype=float))
+    k, da = k.ravel(), da.ravel()
+    res = task.resource
+    robot, tool = res.robot, res.tool
+    tcp_world = tcp_frames(task, k, da)
+    flange = res.world_in_base @ tcp_world @ tool.tcp_to_flange
+    q_all, reach = inverse_kinematics(robot, flange, configuration)
+    in_limits = reach & within_limits(robot, q_all)
+    status = np.where(reach, np.where(in_limits, StateStatus.VALID, StateStatus.JOINT_LIMIT),
+                      StateStatus.UNREACHABLE).astype(np.int8)
+
+    n = k.size
+    nan3, nan6 = np.full((n, 3), np.nan), np.full((n, 6), np.nan)
+    cost, dev, tau_out, dq_out = np.full(n, np.nan), nan3.copy(), nan6.copy(), nan6.copy()
+    q_out = np.where(reach[:, None], q_all, np.nan)
+    r_world_base = res.world_in_base[:3, :3]
+    force_base = task.process.force_world(task.product.rotation(k)) @ r_world_base.T
+
+    idx = np.flatnonzero(in_limits)
+    if idx.size:
+        dev[idx], tau_out[idx], dq_out[idx] = _deviation(res, q_all[idx], force_base[idx])
+        cost[idx] = np.sqrt(np.sum(dev[idx] * dev[idx], axis=-1))
+    return StateCosts(k, da, cost, dev, q_out, tau_out, dq_out, force_base, status, configuration)
+
+
+def _deviation(res, q: np.ndarray, force_base: np.ndarray):
+    """Eq. (3)-(9) for valid states: q (N, 6), force (N, 3) -> dx (N, 3), tau (N, 6), dq (N, 6)."""
+    k = _kernel
+    consts = res.robot.kinematics._chain_constants
+    q_rows = np.ascontiguousarray(q.T)
+    rots, orgs = k.chain(consts, q_rows)
+    f = np.ascontiguousarray(force_base.T)
+    tau_rows = torques_soa(res, rots, orgs, [f[0], f[1], f[2]])
+    n = q.shape[0]
+    tau = np.stack([k.materialise(t, n) for t in tau_rows], axis=-1)
+    dq = joint_deflections(res.compliance, tau)
+    p6 = k.const_vector(tcp_in_joint6(res))
+    tcp_nominal = k.vadd(orgs[5], k.matvec(rots[5], p6))
+    rots_d, orgs_d = k.chain(consts, q_rows + np.ascontiguousarray(dq.T))
+    tcp_deflected = k.vadd(orgs_d[5], k.matvec(rots_d[5], p6))
+    dx = np.stack([k.materialise(v, n) for v in k.vsub(tcp_deflected, tcp_nominal)], axis=-1)
+    return dx, tau, dq
+
+
+def cost_map(task: MillingTask, k_values, dalpha_values, configuration: int) -> CostMap:
+    """State costs over the grid k_values (nk,) x dalpha_values (na,) rad -> :class:`CostMap`."""
+    kv = finite_array("k_values", k_values)
+    av = finite_array("dalpha_values", dalpha_values)
+    if kv.ndim != 1 or av.ndim != 1:
+        raise ShapeError("k_values/dalpha_values", "(nk,), (na,)", kv.shape + av.shape)
+    kk, aa = np.meshgrid(kv, av, indexing="ij")
+    s = state_cost(task, kk, aa, configuration)
+    shape = kk.shape
+    return CostMap(kv, av, s.cost_m.reshape(shape), s.deviation_m.reshape(shape + (3,)),
+                   s.q.reshape(shape + (6,)), s.status.reshape(shape), s.configuration)

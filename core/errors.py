@@ -1,0 +1,45 @@
+"""The exception hierarchy of stiffmill.
+
+Every error a user can provoke derives from :class:`StiffmillError`. Bad input raises
+:class:`InputError` (a ``ValueError``), which names the field, the offending value and, where known,
+where it came from.
+"""
+from __future__ import annotations
+
+__all__ = ["StiffmillError", "InputError", "ShapeError", "PlanningError"]
+
+
+class StiffmillError(Exception):
+    """Root of all stiffmill errors."""
+
+
+class InputError(StiffmillError, ValueError):
+    """A value given to stiffmill is wrong.
+
+    Parameters
+    ----------
+    field : str
+        Dotted name of the field, e.g. ``"product.edges[2].tool_dir"``.
+    value : object
+        The offending value (shown with ``repr``).
+    problem : str
+        What is wrong with it, phrased so that the message reads "field = value: problem".
+    """
+
+    def __init__(self, field: str, value: object, problem: str):
+        self.field = field
+        self.value = value
+        self.problem = problem
+        super().__init__(f"{field} = {value!r}: {problem}")
+
+
+class ShapeError(InputError):
+    """An array argument has the wrong shape (expected, got, hint)."""
+
+    def __init__(self, field: str, expected: str, got: tuple, hint: str = ""):
+        problem = f"expected shape {expected}, got {tuple(got)}" + (f" ({hint})" if hint else "")
+        super().__init__(field, f"<array {tuple(got)}>", problem)
+
+
+class PlanningError(StiffmillError):
+    """No valid plan can be made for a task."""

@@ -1,0 +1,158 @@
+"""Product model: the milling edges and the frame T_W^p(k) of seed Algorithm 1 / Eq. (1).
+
+The product DoF is the path parameter ``k``. Edge ``m`` (1-based, as in the paper) covers
+``k in [0, l]`` for m = 1 and ``k in ((m-1)*l, m*l]`` for m > 1, so
+
+* ``k = 0`` is the start of edge 1 and ``k = n*l`` the end of edge n;
+* exactly at a corner ``k = m*l`` (1 <= m < n) the frame belongs to edge m: the position is the end
+  point of edge m and the orientation is still edge m's. Edge m+1's orientation applies for any
+  ``k > m*l``; the state cost therefore steps at the corners (seed Section 6.1, Figure 11).
+
+Inside edge m the position is ``V_S + u (V_E - V_S)`` with the local parameter ``u = (k - (m-1) l) / l``
+(the paper writes ``k/l`` for every edge; the local form is what makes each edge span its own
+interval). The rotation has x = machining (feed) direction and z = the direction the tool points;
+x is made orthogonal to z, y = z x x.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._checks import finite_array, finite_scalar, unit_vector
+from .errors import InputError
+from .frames import frame_from_axes
+
+__all__ = ["Edge", "ProductModel"]
+
+
+@dataclass(frozen=True)
+class Edge:
+    """One straight milling edge, in world coordinates (m).
+
+    Parameters
+    ----------
+    start, end : (3,) float
+        Start and end point V_S, V_E of the edge (m).
+    tool_dir : (3,) float
+        Direction in which the milling tool points (z of the product frame).
+    feed_dir : (3,) float, optional
+        Machining direction (x of the product frame); defaults to ``end - start``.
+    """
+
+    start: np.ndarray
+    end: np.ndarray
+    tool_dir: np.ndarray
+    feed_dir: np.ndarray | None = None
+    name: str = ""
+
+    def __post_init__(self):
+        label = f"edge {self.name!r}" if self.name else "edge"
+        start = finite_array(f"{label}.start", self.start, (3,), "(3,)")
+        end = finite_array(f"{label}.end", self.end, (3,), "(3,)")
+        if start.shape != (3,) or end.shape != (3,):
+            raise InputError(f"{label}.start/end", (self.start, self.end), "must be 3-vectors")
+        length = float(np.linalg.norm(end - start))
+        if length < 1e-9:
+            raise InputError(f"{label}.end", self.end, "edge has zero length (end equals start)")
+        z = unit_vector(f"{label}.tool_dir", self.tool_dir)
+        x = unit_vector(f"{label}.feed_dir", end - start if self.feed_dir is None else self.feed_dir)
+        if abs(float(x @ z)) > 1.0 - 1e-9:
+            raise InputError(f"{label}.tool_dir", self.tool_dir,
+                             f"is parallel to the feed direction {x.tolist()}; the product frame is undefined")
+        object.__setattr__(self, "start", start)
+        object.__setattr__(self, "end", end)
+        object.__setattr__(self, "tool_dir", z)
+        object.__setattr__(self, "feed_dir", x)
+
+    @property
+    def length(self) -> float:
+        """Length of the edge (m)."""
+        return float(np.linalg.norm(self.end - self.start))
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """(3, 3) rotation world -> product frame of this edge (the paper's R_q(q_m))."""
+        return frame_from_axes(self.feed_dir, self.tool_dir)
+
+
+@dataclass(frozen=True)
+class ProductModel:
+    """The user's sequence of milling edges with the normalisation constant ``l`` (seed Section 4.1)."""
+
+    edges: tuple[Edge, ...]
+    l: float = 100.0
+    _starts: np.ndarray = field(init=False, repr=False, compare=False)
+    _deltas: np.ndarray = field(init=False, repr=False, compare=False)
+    _rotations: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        edges = tuple(self.edges)
+        if not edges:
+            raise InputError("product.edges", self.edges, "at least one milling edge is needed")
+        for i, e in enumerate(edges):
+            if not isinstance(e, Edge):
+                raise InputError(f"product.edges[{i}]", e, "must be an Edge")
+        l_norm = finite_scalar("product.l", self.l, positive=True)
+        object.__setattr__(self, "edges", edges)
+        object.__setattr__(self, "l", l_norm)
+        object.__setattr__(self, "_starts", np.stack([e.start for e in edges]))
+        object.__setattr__(self, "_deltas", np.stack([e.end - e.start for e in edges]))
+        object.__setattr__(self, "_rotations", np.stack([e.rotation for e in edges]))
+
+    @property
+    def n(self) -> int:
+        """Number of edges."""
+        return len(self.edges)
+
+    @property
+    def k_max(self) -> float:
+        """Upper bound of the product DoF, ``n * l`` (k_min = 0)."""
+        return self.n * self.l
+
+    def _check_k(self, k) -> np.ndarray:
+        k = finite_array("k", k)
+        tol = 1e-9 * self.k_max
+        if np.any(k < -tol) or np.any(k > self.k_max + tol):
+            bad = k[(k < -tol) | (k > self.k_max + tol)].ravel()[0]
+            raise InputError("k", float(bad), f"outside the product bounds [0, {self.k_max:g}]")
+        return np.clip(k, 0.0, self.k_max)
+
+    def edge_index(self, k) -> np.ndarray:
+        """0-based edge index for each ``k`` (...) -> (...) int, per Algorithm 1's intervals."""
+        k = self._check_k(k)
+        return np.clip(np.ceil(k / self.l).astype(np.int64) - 1, 0, self.n - 1)
+
+    def local_parameter(self, k) -> np.ndarray:
+        """Position along the edge, ``u in [0, 1]``, for each ``k`` (...) -> (...)."""
+        k = self._check_k(k)
+        return k / self.l - self.edge_index(k)
+
+    def rotation(self, k) -> np.ndarray:
+        """Rotation world -> product frame for each ``k``: (...) -> (..., 3, 3)."""
+        return self._rotations[self.edge_index(k)]
+
+    def position(self, k) -> np.ndarray:
+        """Point of the path for each ``k`` (m): (...) -> (..., 3)."""
+        m = self.edge_index(k)
+        u = self.local_parameter(k)
+        return self._starts[m] + u[..., None] * self._deltas[m]
+
+    def frame(self, k) -> np.ndarray:
+        """T_W^p(k) of Eq. (1): (...) -> (..., 4, 4)."""
+        k = self._check_k(k)
+        m = self.edge_index(k)
+        u = k / self.l - m
+        t = np.zeros(k.shape + (4, 4))
+        t[..., :3, :3] = self._rotations[m]
+        t[..., :3, 3] = self._starts[m] + u[..., None] * self._deltas[m]
+        t[..., 3, 3] = 1.0
+        return t
+
+    def k_grid(self, step: float = 1.0) -> np.ndarray:
+        """k values from 0 to n*l inclusive, every ``step`` (must divide l into whole steps)."""
+        step = finite_scalar("k_step", step, positive=True)
+        count = self.k_max / step
+        if abs(count - round(count)) > 1e-9:
+            raise InputError("k_step", step, f"does not divide n*l = {self.k_max:g} into whole steps")
+        return np.linspace(0.0, self.k_max, int(round(count)) + 1)

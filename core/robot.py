@@ -1,0 +1,333 @@
+"""Resource model, part 1: the robot's kinematics, masses and tool (seed Section 4.3.1, Appendix A).
+
+The kinematic chain is read from a URDF with Pinocchio (:func:`kinematics_from_urdf`); forward
+kinematics over many states at once is done here in numpy (:func:`joint_frames`, :func:`flange_pose`,
+:func:`tcp_pose`), because a Python loop over Pinocchio calls is two orders of magnitude too slow for
+cost maps. :func:`to_pinocchio` builds the equivalent Pinocchio model (with the mass table and the
+tool) that the tests use as the independent oracle.
+
+Frames: "base" is the robot base ($ROBROOT); joint frame i is the URDF child link frame of joint i
+(for the KR 270 URDF: parallel to the base at all-zero joints, origin on axis i); "flange" is
+KUKA's $FLANGE (URDF ``tool0``, z out of the flange); "tcp" is the tool centre point, whose z is the
+direction the tool points (the tool axis, out of the spindle).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _kernel
+from ._checks import finite_array, finite_scalar
+from .errors import InputError, ShapeError
+from .frames import invert
+
+__all__ = [
+    "Kinematics", "OpwParameters", "LinkMasses", "Tool", "Robot",
+    "kinematics_from_urdf", "joint_frames", "flange_pose", "tcp_pose", "to_pinocchio",
+]
+
+N_JOINTS = 6
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """A 6-joint serial chain of revolute joints.
+
+    Attributes
+    ----------
+    joint_names : tuple of 6 str
+    placements : (6, 4, 4) float
+        Joint frame i in its parent joint frame (base for i = 0) at q_i = 0.
+    axes : (6, 3) float
+        Unit rotation axis of each joint in its own frame (positive joint direction).
+    flange : (4, 4) float
+        Flange frame in joint frame 6.
+    lower, upper : (6,) float
+        Joint limits (rad).
+    velocity : (6,) float
+        Joint speed limits (rad/s).
+    """
+
+    joint_names: tuple[str, ...]
+    placements: np.ndarray
+    axes: np.ndarray
+    flange: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray
+    _chain_constants: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        for name, shape in (("placements", (6, 4, 4)), ("axes", (6, 3)), ("flange", (4, 4)),
+                            ("lower", (6,)), ("upper", (6,)), ("velocity", (6,))):
+            arr = finite_array(f"robot.kinematics.{name}", getattr(self, name))
+            if arr.shape != shape:
+                raise ShapeError(f"robot.kinematics.{name}", str(shape), arr.shape)
+            object.__setattr__(self, name, arr)
+        if np.any(self.lower >= self.upper):
+            i = int(np.argmax(self.lower >= self.upper))
+            raise InputError(f"robot.joint_limits[{self.joint_names[i]}]", (self.lower[i], self.upper[i]),
+                             "lower limit must be below the upper limit")
+        norms = np.linalg.norm(self.axes, axis=1)
+        object.__setattr__(self, "axes", self.axes / norms[:, None])
+        k = np.zeros((6, 3, 3))
+        u = self.axes
+        k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -u[:, 2], u[:, 1], -u[:, 0]
+        k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = u[:, 2], -u[:, 1], u[:, 0]
+        pr = self.placements[:, :3, :3]
+        object.__setattr__(self, "_chain_constants", (pr.copy(), pr @ k, pr @ k @ k, self.placements[:, :3, 3].copy()))
+
+
+@dataclass(frozen=True)
+class OpwParameters:
+    """Ortho-parallel-basis/spherical-wrist parameters (Brandstötter et al. 2014), lengths in m.
+
+    Joint values relate to OPW's angles by ``theta = sign * q - offset`` (``q = sign * (theta + offset)``).
+    """
+
+    a1: float
+    a2: float
+    b: float
+    c1: float
+    c2: float
+    c3: float
+    c4: float
+    offsets: tuple[float, ...] = (0.0, -np.pi / 2, 0.0, 0.0, 0.0, 0.0)
+    signs: tuple[int, ...] = (-1, 1, 1, -1, 1, -1)
+
+    def __post_init__(self):
+        for name in ("a1", "a2", "b", "c1", "c2", "c3", "c4"):
+            finite_scalar(f"robot.opw.{name}", getattr(self, name))
+        for name in ("c2", "c3"):
+            finite_scalar(f"robot.opw.{name}", getattr(self, name), positive=True)
+        if len(self.offsets) != 6 or len(self.signs) != 6 or any(s not in (-1, 1) for s in self.signs):
+            raise InputError("robot.opw.signs/offsets", (self.signs, self.offsets), "need 6 offsets and 6 signs of +-1")
+        object.__setattr__(self, "offsets", tuple(float(o) for o in self.offsets))
+        object.__setattr__(self, "signs", tuple(int(s) for s in self.signs))
+
+
+@dataclass(frozen=True)
+class LinkMasses:
+    """Masses (kg) and centres of mass (m, in each joint frame) of the 6 moving links."""
+
+    masses_kg: np.ndarray
+    com_m: np.ndarray
+
+    def __post_init__(self):
+        m = finite_array("robot.masses_kg", self.masses_kg)
+        c = finite_array("robot.com_m", self.com_m)
+        if m.shape != (6,):
+            raise ShapeError("robot.masses_kg", "(6,)", m.shape)
+        if c.shape != (6, 3):
+            raise ShapeError("robot.com_m", "(6, 3)", c.shape)
+        if np.any(m < 0):
+            i = int(np.argmax(m < 0))
+            raise InputError(f"robot.masses_kg[{i}]", float(m[i]), "a mass cannot be negative")
+        object.__setattr__(self, "masses_kg", m)
+        object.__setattr__(self, "com_m", c)
+
+    @classmethod
+    def from_table(cls, masses_kg, com_in_table_frames_m, table_frames_in_joint_frames) -> "LinkMasses":
+        """From a mass table whose centres of mass are given in frames of its own (e.g. seed Table A1).
+
+        ``table_frames_in_joint_frames`` (6, 4, 4): the table's frame of link i in joint frame i.
+        """
+        t = finite_array("robot.mass_table.frames", table_frames_in_joint_frames)
+        c = finite_array("robot.mass_table.com", com_in_table_frames_m)
+        if t.shape != (6, 4, 4):
+            raise ShapeError("robot.mass_table.frames", "(6, 4, 4)", t.shape)
+        if c.shape != (6, 3):
+            raise ShapeError("robot.mass_table.com", "(6, 3)", c.shape)
+        com = t[:, :3, 3] + np.einsum("nij,nj->ni", t[:, :3, :3], c)
+        return cls(np.asarray(masses_kg, dtype=float), com)
+
+
+@dataclass(frozen=True)
+class Tool:
+    """The end-effector: spindle and cutter on the flange.
+
+    ``flange_to_tcp`` (4, 4) places the TCP in the flange frame (its z is the tool axis); the mount is
+    data: a spindle across the A6 axis has the TCP z perpendicular to the flange z. ``com_m`` (3,) is the
+    end-effector's centre of mass in the flange frame (as KUKA load data are given).
+    """
+
+    name: str
+    flange_to_tcp: np.ndarray
+    mass_kg: float
+    com_m: np.ndarray
+
+    def __post_init__(self):
+        t = finite_array("tool.flange_to_tcp", self.flange_to_tcp)
+        if t.shape != (4, 4):
+            raise ShapeError("tool.flange_to_tcp", "(4, 4)", t.shape)
+        r = t[:3, :3]
+        if not np.allclose(r @ r.T, np.eye(3), atol=1e-9) or np.linalg.det(r) < 0 or not np.allclose(t[3], [0, 0, 0, 1]):
+            raise InputError("tool.flange_to_tcp", t.tolist(), "is not a rigid transform (rotation must be orthonormal, right-handed)")
+        finite_scalar("tool.mass_kg", self.mass_kg, nonnegative=True)
+        c = finite_array("tool.com_m", self.com_m)
+        if c.shape != (3,):
+            raise ShapeError("tool.com_m", "(3,)", c.shape)
+        object.__setattr__(self, "flange_to_tcp", t)
+        object.__setattr__(self, "mass_kg", float(self.mass_kg))
+        object.__setattr__(self, "com_m", c)
+
+    @property
+    def tcp_to_flange(self) -> np.ndarray:
+        """(4, 4) inverse of :attr:`flange_to_tcp`."""
+        return invert(self.flange_to_tcp)
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A 6R robot: kinematic chain, its OPW description (for analytic IK) and its link masses.
+
+    The OPW parameters are checked against the chain at construction: both must describe the same robot.
+    """
+
+    name: str
+    kinematics: Kinematics
+    opw: OpwParameters
+    masses: LinkMasses
+    _check: None = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        from .ik import opw_forward  # local: ik depends on this module
+
+        rng = np.random.default_rng(0)
+        q = rng.uniform(self.kinematics.lower, self.kinematics.upper, size=(16, 6))
+        chain = flange_pose(self, q)
+        opw = opw_forward(self.opw, q)
+        err = float(np.max(np.abs(chain - opw)))
+        if err > 1e-9:
+            raise InputError(f"robot[{self.name}].opw", self.opw,
+                             f"the OPW parameters and the URDF chain describe different robots (pose mismatch {err:.3g})")
+
+
+def kinematics_from_urdf(urdf_xml: str, flange_frame: str = "tool0") -> Kinematics:
+    """Read a 6-revolute-joint chain from URDF text with Pinocchio.
+
+    Parameters
+    ----------
+    urdf_xml : str
+        The URDF document.
+    flange_frame : str
+        Name of the link that is the robot flange.
+    """
+    import pinocchio as pin
+
+    try:
+        model = pin.buildModelFromXML(urdf_xml)
+    except Exception as exc:  # Pinocchio raises bare RuntimeError/ValueError on bad URDF
+        raise InputError("robot.urdf", "<urdf>", f"Pinocchio could not read it: {exc}") from None
+    if model.nq != N_JOINTS or model.nv != N_JOINTS or model.njoints != N_JOINTS + 1:
+        raise InputError("robot.urdf", model.name, f"needs 6 revolute joints in one chain, has nq={model.nq}")
+    if not model.existFrame(flange_frame):
+        raise InputError("robot.urdf", model.name, f"has no link named {flange_frame!r} for the flange")
+    data = model.createData()
+    pin.forwardKinematics(model, data, np.zeros(model.nq))
+    placements, axes = [], []
+    for i in range(1, model.njoints):
+        if model.parents[i] != i - 1:
+            raise InputError("robot.urdf", model.names[i], "joints must form a single serial chain")
+        s = np.array(data.joints[i].S).reshape(6)
+        if np.linalg.norm(s[:3]) > 1e-12 or abs(np.linalg.norm(s[3:]) - 1) > 1e-9:
+            raise InputError("robot.urdf", model.names[i], "is not a revolute joint")
+        placements.append(model.jointPlacements[i].homogeneous)
+        axes.append(s[3:])
+    fid = model.getFrameId(flange_frame)
+    frame = model.frames[fid]
+    if frame.parentJoint != N_JOINTS:
+        raise InputError("robot.urdf", flange_frame, "the flange must be fixed to the last joint")
+    return Kinematics(
+        joint_names=tuple(model.names[1:]),
+        placements=np.array(placements),
+        axes=np.array(axes),
+        flange=frame.placement.homogeneous,
+        lower=np.array(model.lowerPositionLimit),
+        upper=np.array(model.upperPositionLimit),
+        velocity=np.array(model.velocityLimit),
+    )
+
+
+def _check_q(q) -> np.ndarray:
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1:] != (6,):
+        raise ShapeError("q", "(..., 6)", q.shape, "joint values A1..A6 in rad")
+    return q
+
+
+def joint_frames(robot: Robot, q) -> tuple[np.ndarray, np.ndarray]:
+    """Joint frames in the base frame.
+
+    Parameters
+    ----------
+    q : (..., 6) float
+        Joint values (rad).
+
+    Returns
+    -------
+    rotations : (..., 6, 3, 3) float
+    origins : (..., 6, 3) float
+    """
+    q = _check_q(q)
+    batch = q.shape[:-1]
+    flat = np.ascontiguousarray(q.reshape(-1, 6).T)
+    n = flat.shape[1]
+    rots, orgs = _kernel.chain(robot.kinematics._chain_constants, flat)
+    rot = _kernel.stack_matrices(rots, n).reshape(batch + (6, 3, 3))
+    org = _kernel.stack_vectors(orgs, n).reshape(batch + (6, 3))
+    return rot, org
+
+
+def _compose(rot: np.ndarray, org: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(..., 3, 3), (..., 3) frame composed with a fixed (4, 4) -> (..., 4, 4)."""
+    batch = rot.shape[:-2]
+    out = np.zeros(batch + (4, 4))
+    out[..., :3, :3] = rot @ t[:3, :3]
+    out[..., :3, 3] = org + rot @ t[:3, 3]
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def flange_pose(robot: Robot, q) -> np.ndarray:
+    """Flange ($FLANGE) in the base frame: (..., 6) -> (..., 4, 4)."""
+    rot, org = joint_frames(robot, q)
+    return _compose(rot[..., 5, :, :], org[..., 5, :], robot.kinematics.flange)
+
+
+def tcp_pose(robot: Robot, tool: Tool, q) -> np.ndarray:
+    """TCP in the base frame: (..., 6) -> (..., 4, 4)."""
+    rot, org = joint_frames(robot, q)
+    return _compose(rot[..., 5, :, :], org[..., 5, :], robot.kinematics.flange @ tool.flange_to_tcp)
+
+
+def to_pinocchio(robot: Robot, tool: Tool | None = None, gravity_base=(0.0, 0.0, -9.80665)):
+    """An equivalent Pinocchio model with the mass table (and the tool's mass and a ``tcp`` frame).
+
+    Built from the kinematics, not the URDF text, so it is exactly the chain stiffmill computes with.
+    ``gravity_base`` (3,) m/s^2 in the base frame. Returns ``(model, tcp_frame_id)`` (the flange frame
+    id without a tool).
+    """
+    import pinocchio as pin
+
+    kin = robot.kinematics
+    model = pin.Model()
+    model.name = robot.name
+    model.gravity.linear = np.asarray(gravity_base, dtype=float)
+    parent = 0
+    for i in range(6):
+        placement = pin.SE3(kin.placements[i])
+        joint = pin.JointModelRevoluteUnaligned(*kin.axes[i])
+        parent = model.addJoint(parent, joint, placement, kin.joint_names[i],
+                                np.zeros(1), np.array([kin.velocity[i]]), np.array([kin.lower[i]]),
+                                np.array([kin.upper[i]]))
+        inertia = pin.Inertia(float(robot.masses.masses_kg[i]), robot.masses.com_m[i], np.eye(3) * 1e-6)
+        model.appendBodyToJoint(parent, inertia, pin.SE3.Identity())
+    flange = pin.SE3(kin.flange)
+    fid = model.addFrame(pin.Frame("flange", 6, 0, flange, pin.FrameType.OP_FRAME))
+    if tool is not None:
+        ee = pin.Inertia(tool.mass_kg, tool.com_m, np.eye(3) * 1e-6)
+        model.appendBodyToJoint(6, ee, flange)
+        fid = model.addFrame(pin.Frame("tcp", 6, 0, flange * pin.SE3(tool.flange_to_tcp), pin.FrameType.OP_FRAME))
+    return model, fid

@@ -1,0 +1,90 @@
+"""The state-cost demonstration: evaluate the RMP cost map of a task and summarise it (what `make run` shows)."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from stiffmill.core.cost import CostMap, cost_map
+from stiffmill.core.force import (cutting_speed_m_s, entry_angle_rad, feed_per_tooth_m, mean_chip_thickness_m,
+                                  specific_cutting_force_n_m2)
+from stiffmill.core.task import MillingTask
+
+__all__ = ["CostMapSummary", "summarise_cost_map", "format_summary"]
+
+
+@dataclass(frozen=True)
+class CostMapSummary:
+    """Figures of a cost map over the (k, delta_alpha) grid (deviations in mm)."""
+
+    states: int
+    seconds: float
+    valid_fraction: float
+    baseline_valid: bool
+    baseline_mean_mm: float
+    baseline_max_mm: float
+    best_mean_mm: float
+    best_max_mm: float
+    map_min_mm: float
+    map_max_mm: float
+    cost_map: CostMap
+
+
+def summarise_cost_map(task: MillingTask, configuration: int, k_step: float = 1.0,
+                       dalpha_step_deg: float = 1.0) -> CostMapSummary:
+    """Evaluate the cost map on the grid and compare delta_alpha = 0 (baseline) with the best delta_alpha per k.
+
+    The per-k best is a lower bound of what any motion can reach (it ignores how fast delta_alpha may
+    change); planning proper is a later stage.
+    """
+    k = task.product.k_grid(k_step)
+    lo, hi = task.process.frame_constraints.dalpha_bounds
+    n_a = int(round((hi - lo) / np.radians(dalpha_step_deg))) + 1
+    a = np.linspace(lo, hi, n_a)
+    t0 = time.perf_counter()
+    cm = cost_map(task, k, a, configuration)
+    seconds = time.perf_counter() - t0
+    i0 = int(np.argmin(np.abs(a)))
+    base = cm.cost_m[:, i0] if abs(a[i0]) < 1e-12 else np.full(k.size, np.nan)
+    with np.errstate(all="ignore"):
+        best = np.where(cm.valid.any(axis=1), np.nanmin(np.where(cm.valid, cm.cost_m, np.inf), axis=1), np.nan)
+    mm = 1e3
+
+    def _stat(f, x):
+        return float(f(x)) * mm if np.any(np.isfinite(x)) else float("nan")
+
+    return CostMapSummary(
+        states=int(cm.cost_m.size), seconds=seconds, valid_fraction=float(cm.valid.mean()),
+        baseline_valid=bool(np.all(np.isfinite(base))),
+        baseline_mean_mm=_stat(np.nanmean, base), baseline_max_mm=_stat(np.nanmax, base),
+        best_mean_mm=_stat(np.nanmean, best), best_max_mm=_stat(np.nanmax, best),
+        map_min_mm=_stat(np.nanmin, cm.cost_m), map_max_mm=_stat(np.nanmax, cm.cost_m), cost_map=cm)
+
+
+def format_summary(task: MillingTask, configuration: int, s: CostMapSummary) -> str:
+    """A short human-readable report of the task's process force and its state-cost map."""
+    p = task.process
+    c = p.cutting
+    res = task.resource
+    lines = [
+        f"task: {task.name or '(unnamed)'}",
+        f"  product: {task.product.n} edges, l = {task.product.l:g}, k in [0, {task.product.k_max:g}]",
+        f"  process: {p.material.name} (kc1.1 {p.material.kc1_1_n_mm2:g} N/mm^2, mc {p.material.mc:g}), "
+        f"n {c.spindle_speed_rpm:g} 1/min, V_f {c.feed_rate_m_s * 1e3:g} mm/s, a_p {c.depth_of_cut_m * 1e3:g} mm, "
+        f"a_e {c.width_of_cut_m * 1e3:g} mm, d {c.tool_diameter_m * 1e3:g} mm, z {c.teeth}",
+        f"    V_c {cutting_speed_m_s(c) * 60:.2f} m/min, f_z {feed_per_tooth_m(c) * 1e3:.4f} mm, "
+        f"dphi {np.degrees(entry_angle_rad(c)):.1f} deg, h_m {mean_chip_thickness_m(c) * 1e3:.4f} mm, "
+        f"K_c {specific_cutting_force_n_m2(p.material, mean_chip_thickness_m(c)) / 1e6:.0f} N/mm^2, "
+        f"F {p.force_magnitude_n:.1f} N ({p.teeth_engaged}), direction {list(p.force_direction)} in the product frame",
+        f"  resource: {res.robot.name}, tool {res.tool.name}, compliance torque unit {res.compliance.torque_unit}, "
+        f"configuration (KUKA Status) {configuration}",
+        f"state cost over {s.cost_map.k.size} k x {s.cost_map.dalpha.size} delta-alpha = {s.states} states "
+        f"in {s.seconds:.3f} s ({s.states / s.seconds:,.0f} states/s)",
+        f"  valid states: {s.valid_fraction * 100:.1f} %  (others unreachable or beyond joint limits)",
+        f"  |dx| over the map: {s.map_min_mm:.3f} .. {s.map_max_mm:.3f} mm",
+        f"  baseline delta-alpha = 0: mean {s.baseline_mean_mm:.3f} mm, max {s.baseline_max_mm:.3f} mm"
+        + ("" if s.baseline_valid else "  (NOT valid everywhere along the path)"),
+        f"  best delta-alpha per k (lower bound for any motion): mean {s.best_mean_mm:.3f} mm, max {s.best_max_mm:.3f} mm",
+    ]
+    return "\n".join(lines)

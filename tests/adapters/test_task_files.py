@@ -1,0 +1,80 @@
+"""The JSON task format and the bundled robot resource: what they build, and errors that name file and field."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from stiffmill.adapters.resource_files import bundled_robots, load_resource, load_tool
+from stiffmill.adapters.task_files import load_task
+from stiffmill.core.errors import InputError
+
+
+def test_example_square(square):
+    task = square.task
+    assert task.product.n == 4 and task.product.l == 100
+    # the 86 mm square, closed: D-A ends where A-B starts
+    assert [e.length for e in task.product.edges] == pytest.approx([0.086] * 4)
+    np.testing.assert_allclose(task.product.edges[-1].end, task.product.edges[0].start)
+    c = task.process.cutting
+    assert (c.spindle_speed_rpm, c.feed_rate_m_s, c.depth_of_cut_m, c.teeth, c.tool_diameter_m) == \
+        pytest.approx((1000, 0.005, 0.001, 4, 0.008))
+    assert task.process.material.name == "S235JR"
+    assert task.process.frame_constraints.dalpha_bounds == pytest.approx((-np.pi, np.pi))
+    assert square.configuration == 2
+
+
+def test_bundled_resource():
+    assert "kuka_kr270_r2700_ultra" in bundled_robots()
+    res = load_resource()
+    assert res.tool.mass_kg == pytest.approx(40.2)
+    # the spindle lies across A6: the tool axis is perpendicular to the flange axis
+    assert abs(res.tool.flange_to_tcp[:3, 2] @ [0, 0, 1]) < 1e-12
+    assert load_tool(tool="spindle_on_a6").flange_to_tcp[:3, 2] @ [0, 0, 1] == pytest.approx(1.0)
+    assert res.robot.masses.masses_kg.sum() == pytest.approx(395.72 + 239.75 + 178.30 + 17.60 + 57.93 + 3.29)
+
+
+def _write(tmp_path, doc):
+    p = tmp_path / "task.json"
+    p.write_text(json.dumps(doc) if not isinstance(doc, str) else doc)
+    return p
+
+
+@pytest.fixture()
+def doc(square_path):
+    return json.loads(square_path.read_text())
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda d: d["process"].pop("teeth"), "process.teeth"),
+    (lambda d: d["process"].__setitem__("material", "Kryptonite"), "process.material"),
+    (lambda d: d["process"].__setitem__("spindle_speed_rpm", -5), "spindle_speed_rpm"),
+    (lambda d: d["process"].__setitem__("depth_of_cut_mm", "deep"), "process.depth_of_cut_mm"),
+    (lambda d: d["product"]["edges"][1].__setitem__("end_mm", [1343, -43, 100]), "zero length"),
+    (lambda d: d["product"]["edges"][2].__setitem__("tool_dir", [1, 0, 0]), "parallel"),
+    (lambda d: d["product"]["edges"][0].__setitem__("start_mm", [1, 2]), r"edges\[0\].start_mm"),
+    (lambda d: d["process"]["frame_constraints"]["A"].__setitem__("min_deg", 200), "min"),
+    (lambda d: d["process"]["frame_constraints"].__setitem__("W", {}), "unknown axis"),
+    (lambda d: d["resource"].__setitem__("tool", "laser"), "unknown tool"),
+    (lambda d: d["resource"].__setitem__("robot", "kr5"), "resource.robot"),
+    (lambda d: d["resource"].__setitem__("configuration", 9), "configuration"),
+    (lambda d: d["resource"].__setitem__("torque_unit", "lbf.in"), "torque_unit"),
+    (lambda d: d.__setitem__("schema", "other/1"), "schema"),
+])
+def test_bad_task_files_name_file_and_field(tmp_path, doc, mutate, field):
+    mutate(doc)
+    p = _write(tmp_path, doc)
+    with pytest.raises(InputError, match=field) as exc:
+        load_task(p)
+    assert str(p) in str(exc.value)
+
+
+def test_nan_in_json_and_broken_json(tmp_path, doc):
+    text = json.dumps(doc).replace('"feed_rate_mm_s": 5', '"feed_rate_mm_s": NaN')
+    with pytest.raises(InputError, match="feed_rate"):
+        load_task(_write(tmp_path, text))
+    with pytest.raises(InputError, match="not valid JSON"):
+        load_task(_write(tmp_path, "{ broken"))
+    with pytest.raises(InputError, match="cannot be read"):
+        load_task(tmp_path / "missing.json")

@@ -1,0 +1,209 @@
+"""Eq. (7)-(11): the state cost against a slow, loop-based reference written here from the paper."""
+from __future__ import annotations
+
+import json
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from stiffmill.core.cost import StateStatus, cost_map, state_cost, tcp_frames
+from stiffmill.core.errors import InputError
+from stiffmill.core.frames import rpy_matrix, transform
+from stiffmill.core.ik import inverse_kinematics, within_limits
+from stiffmill.core.product import Edge, ProductModel
+
+ROBOT_DIR = "adapters/robots/kuka_kr270_r2700_ultra"
+
+
+class SlowReference:
+    """The paper's pipeline state by state: Pinocchio's own URDF parser for the kinematics, Eq. (3)
+    as 6x6 matrices in the local joint frames, Eq. (4) as the written recursion, Eq. (6) with ifs."""
+
+    def __init__(self, repo, task):
+        self.task = task
+        doc = json.loads((repo / ROBOT_DIR / "resource.json").read_text())
+        urdf = (repo / ROBOT_DIR / doc["urdf"]).read_text()
+        self.model = pin.buildModelFromXML(urdf)
+        self.data = self.model.createData()
+        root = ET.fromstring(urdf)
+        self.axes = [np.array([float(v) for v in j.find("axis").get("xyz").split()])
+                     for j in root.iter("joint") if j.get("type") == "revolute"]
+        self.masses, self.coms = [], []
+        for e in doc["mass_table"]["links"]:
+            r = pin.rpy.rpyToMatrix(*np.radians(e["frame_rpy_deg"]))
+            self.masses.append(e["mass_kg"])
+            self.coms.append(np.array(e["frame_xyz_mm"]) / 1000 + r @ (np.array(e["com_mm"]) / 1000))
+        tool = doc["tools"][task.resource.tool.name]
+        self.ee_mass = tool["mass_kg"]
+        self.ee_com_flange = np.array(tool["com_mm"]) / 1000
+        f = tool["flange_to_tcp"]
+        self.flange_tcp = pin.SE3(pin.rpy.rpyToMatrix(*np.radians(f["rpy_deg"])), np.array(f["xyz_mm"]) / 1000)
+        self.flange = self.model.frames[self.model.getFrameId("tool0")].placement
+        c = doc["compliance"]
+        self.table = [[c["coefficients"][n][j] for n in ("S_a", "S_b", "S_c", "S_d", "S_e", "S_f", "S_g", "S_h")]
+                      for j in range(6)]
+        self.s_min, self.s_max = c["s_min"], c["s_max"]
+        self.g = np.array([0.0, 0.0, -9.80665])
+
+    def tcp_target(self, k, dalpha):
+        edges, l = self.task.product.edges, self.task.product.l
+        m = 0 if k <= l else math.ceil(k / l) - 1
+        e = edges[m]
+        u = (k - m * l) / l
+        z = e.tool_dir / np.linalg.norm(e.tool_dir)
+        x = e.end - e.start
+        x = x - (x @ z) * z
+        x /= np.linalg.norm(x)
+        r_p = np.column_stack([x, np.cross(z, x), z])
+        r_proc = np.array([[math.cos(dalpha), -math.sin(dalpha), 0], [math.sin(dalpha), math.cos(dalpha), 0], [0, 0, 1]])
+        return pin.SE3(r_p @ r_proc, e.start + u * (e.end - e.start)), r_p
+
+    def tcp(self, q):
+        pin.forwardKinematics(self.model, self.data, q)
+        return self.data.oMi[6] * self.flange * self.flange_tcp
+
+    @staticmethod
+    def tw(r, v):
+        """Eq. (3): force-moment transform with R_B^A and V_BORG^A."""
+        out = np.zeros((6, 6))
+        out[:3, :3] = r
+        out[3:, 3:] = r
+        out[3:, :3] = pin.skew(v) @ r
+        return out
+
+    def torques(self, q, force_world):
+        pin.forwardKinematics(self.model, self.data, q)
+        frames = [self.data.oMi[i] for i in range(1, 7)]
+        ee_com_6 = self.flange.act(self.ee_com_flange)
+        tcp_6 = (self.flange * self.flange_tcp).translation
+        r6 = frames[5].rotation
+        # Eq. (4), first row: process force at the TCP, link 6 weight, end-effector weight, all in frame 6
+        w = self.tw(np.eye(3), tcp_6) @ np.r_[r6.T @ force_world, 0, 0, 0]
+        w += self.tw(np.eye(3), self.coms[5]) @ np.r_[r6.T @ (self.masses[5] * self.g), 0, 0, 0]
+        w += self.tw(np.eye(3), ee_com_6) @ np.r_[r6.T @ (self.ee_mass * self.g), 0, 0, 0]
+        wrenches = {5: w}
+        for i in range(4, -1, -1):
+            a_to_b = frames[i].inverse() * frames[i + 1]  # frame i+1 in frame i
+            ri = frames[i].rotation
+            w = self.tw(a_to_b.rotation, a_to_b.translation) @ wrenches[i + 1]
+            w += self.tw(np.eye(3), self.coms[i]) @ np.r_[ri.T @ (self.masses[i] * self.g), 0, 0, 0]
+            wrenches[i] = w
+        # Eq. (5): the moment about each joint's positive axis
+        return np.array([self.axes[i] @ wrenches[i][3:] for i in range(6)])
+
+    def compliance(self, tau):
+        dq = []
+        for j, t in enumerate(tau):
+            sa, sb, sc, sd, se, sf, sg, sh = self.table[j]
+            if t < self.s_min[j]:
+                dq.append(sc * t + sd)
+            elif t > self.s_max[j]:
+                dq.append(sa * t + sb)
+            else:
+                dq.append(se * t ** 3 + sf * t ** 2 + sg * t + sh)
+        return np.array(dq)
+
+    def state(self, k, dalpha, q):
+        target, r_p = self.tcp_target(k, dalpha)
+        force = self.task.process.force_magnitude_n * (r_p @ np.array([-1.0, 0.0, 0.0]))
+        tau = self.torques(q, force)
+        dq = self.compliance(tau)
+        dx = self.tcp(q + dq).translation - self.tcp(q).translation
+        return target, tau, dq, dx
+
+
+@pytest.mark.parametrize("k, dalpha_deg", [(0.0, 0.0), (37.5, 20.0), (100.0, -45.0), (150.0, 30.0),
+                                           (250.0, 170.0), (333.3, -120.0), (400.0, 90.0)])
+def test_state_cost_equals_slow_reference(square, k, dalpha_deg):
+    from pathlib import Path
+
+    task, cfg = square.task, square.configuration
+    ref = SlowReference(Path(__file__).resolve().parents[2], task)
+    s = state_cost(task, k, math.radians(dalpha_deg), cfg)
+    assert s.status[0] == StateStatus.VALID
+    q = s.q[0]
+    target, tau, dq, dx = ref.state(k, math.radians(dalpha_deg), q)
+    # the IK solution puts Pinocchio's TCP on the target pose of Eq. (7)
+    np.testing.assert_allclose(ref.tcp(q).homogeneous, target.homogeneous, atol=1e-9)
+    np.testing.assert_allclose(s.tau_nm[0], tau, rtol=1e-10, atol=1e-8)
+    np.testing.assert_allclose(s.dq[0], dq, rtol=1e-10, atol=1e-15)
+    np.testing.assert_allclose(s.deviation_m[0], dx, rtol=1e-8, atol=1e-13)
+    assert s.cost_m[0] == pytest.approx(float(np.linalg.norm(dx)), rel=1e-9)
+    assert s.cost_m[0] >= 0
+
+
+def test_cost_map_equals_state_costs_and_has_the_grid_shape(square):
+    task, cfg = square.task, square.configuration
+    k = np.array([0.0, 50.0, 100.0, 399.0])
+    a = np.radians([-90.0, 0.0, 45.0])
+    cm = cost_map(task, k, a, cfg)
+    assert cm.cost_m.shape == (4, 3) and cm.deviation_m.shape == (4, 3, 3) and cm.q.shape == (4, 3, 6)
+    for i, kk in enumerate(k):
+        for j, aa in enumerate(a):
+            s = state_cost(task, kk, aa, cfg)
+            np.testing.assert_allclose(cm.cost_m[i, j], s.cost_m[0], rtol=1e-14)
+
+
+def test_corner_step_at_k_equal_l(square):
+    """At k = l the state belongs to edge 1; just past it the force and frame turn with edge 2."""
+    task, cfg = square.task, square.configuration
+    s = state_cost(task, [100.0, 100.0 + 1e-9], 0.0, cfg)
+    assert not np.allclose(s.force_base_n[0], s.force_base_n[1])
+    assert abs(s.cost_m[0] - s.cost_m[1]) > 1e-6
+
+
+def test_moving_robot_and_part_together_changes_nothing(square):
+    task, cfg = square.task, square.configuration
+    shift = transform(rpy_matrix(0.0, 0.0, 0.7), [2.0, -1.0, 0.3])
+    edges = tuple(Edge(shift[:3, :3] @ e.start + shift[:3, 3], shift[:3, :3] @ e.end + shift[:3, 3],
+                       shift[:3, :3] @ e.tool_dir) for e in task.product.edges)
+    moved = replace(task, product=ProductModel(edges, task.product.l),
+                    resource=replace(task.resource, base_in_world=shift))
+    k = np.linspace(0, 400, 41)
+    a = np.radians(np.linspace(-180, 180, 13))
+    np.testing.assert_allclose(cost_map(moved, k, a, cfg).cost_m, cost_map(task, k, a, cfg).cost_m, rtol=1e-9)
+
+
+def test_unreachable_and_out_of_limit_states_are_marked(square):
+    task, cfg = square.task, square.configuration
+    far = replace(task, product=ProductModel((Edge([3.5, 0, 0.1], [3.6, 0, 0.1], [0, 0, -1]),)))
+    s = state_cost(far, np.linspace(0, 100, 5), 0.0, cfg)
+    assert np.all(s.status == StateStatus.UNREACHABLE) and np.all(np.isnan(s.cost_m))
+    # across all branches, JOINT_LIMIT is exactly "IK solution exists but violates a limit"
+    k = np.linspace(0, 400, 21)
+    a = np.radians(np.linspace(-180, 180, 37))
+    seen = np.zeros(3, dtype=int)
+    for c in range(8):
+        cm = cost_map(task, k, a, c)
+        seen += np.bincount(cm.status.ravel(), minlength=3)
+        kk, aa = np.meshgrid(k, a, indexing="ij")
+        flange = task.resource.world_in_base @ tcp_frames(task, kk, aa) @ task.resource.tool.tcp_to_flange
+        q, reach = inverse_kinematics(task.resource.robot, flange, c)
+        limit_ok = within_limits(task.resource.robot, q)
+        np.testing.assert_array_equal(cm.status == StateStatus.JOINT_LIMIT, reach & ~limit_ok)
+        np.testing.assert_array_equal(cm.status == StateStatus.UNREACHABLE, ~reach)
+        assert np.all(np.isnan(cm.cost_m[~cm.valid])) and np.all(np.isfinite(cm.cost_m[cm.valid]))
+    # the part is within reach of every branch, but half the branches break joint limits there
+    assert seen[StateStatus.VALID] > 0 and seen[StateStatus.JOINT_LIMIT] > 0
+
+
+def test_torque_unit_reading_changes_the_cost(square):
+    task, cfg = square.task, square.configuration
+    nmm = replace(task, resource=replace(task.resource, compliance=task.resource.compliance.with_torque_unit("N.mm")))
+    a, b = state_cost(task, 150.0, 0.3, cfg), state_cost(nmm, 150.0, 0.3, cfg)
+    np.testing.assert_allclose(a.tau_nm, b.tau_nm)
+    assert b.cost_m[0] > 5 * a.cost_m[0]
+
+
+def test_bad_state_arguments(square):
+    task = square.task
+    with pytest.raises(InputError, match="configuration"):
+        state_cost(task, 0.0, 0.0, 8)
+    with pytest.raises(InputError, match="dalpha"):
+        state_cost(task, 0.0, 4.0, 2)
+    with pytest.raises(InputError, match="k"):
+        state_cost(task, np.nan, 0.0, 2)
