@@ -52,14 +52,20 @@ def main(naive_states: int = 2000, repeats: int = 5) -> None:
     n = k.size * a.size
     print(f"grid: {k.size} k x {a.size} delta-alpha = {n} states, configuration {cfg}")
 
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        cm = cost_map(task, k, a, cfg)
-        times.append(time.perf_counter() - t0)
-    t_vec = statistics.median(times)
-    print(f"vectorised: median {t_vec:.3f} s over {repeats} runs (min {min(times):.3f} s) "
+    def timed(workers):
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            result = cost_map(task, k, a, cfg, workers=workers)
+            times.append(time.perf_counter() - t0)
+        return result, statistics.median(times), min(times)
+
+    cm1, t_one, _ = timed(1)
+    print(f"vectorised, 1 thread: median {t_one:.3f} s -> {n / t_one:,.0f} states/s")
+    cm, t_vec, t_min = timed(None)
+    print(f"vectorised, default threads: median {t_vec:.3f} s over {repeats} runs (min {t_min:.3f} s) "
           f"-> {n / t_vec:,.0f} states/s; {cm.valid.mean() * 100:.1f} % of states valid")
+    assert np.array_equal(cm1.cost_m, cm.cost_m, equal_nan=True)
 
     res = task.resource
     model, tcp_id = to_pinocchio(res.robot, res.tool, res.gravity_base)
@@ -73,7 +79,7 @@ def main(naive_states: int = 2000, repeats: int = 5) -> None:
     err = np.nanmax(np.abs(np.array(naive) - cm.cost_m[ii, jj]))
     print(f"naive loop: {t_naive * 1e6:.0f} us/state over {len(idx)} states -> {1 / t_naive:,.0f} states/s "
           f"(whole grid would take {t_naive * n:.1f} s); max |difference| {err:.2e} m")
-    print(f"ratio vectorised / naive: {t_naive * n / t_vec:.0f}x")
+    print(f"ratio vectorised / naive: {t_naive * n / t_vec:.0f}x (1 thread: {t_naive * n / t_one:.0f}x)")
     print(f"target: whole grid under 1 s (>= 150,000 states/s): {'met' if t_vec < 1.0 else 'NOT met'}")
 
 

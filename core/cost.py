@@ -14,7 +14,9 @@ States the configuration cannot reach, or reaches only outside the joint limits,
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, fields
 from enum import IntEnum
 
 import numpy as np
@@ -40,7 +42,8 @@ class StateStatus(IntEnum):
 
 @dataclass(frozen=True)
 class StateCosts:
-    """State costs of N states. Arrays are nan where ``status != VALID``.
+    """State costs of N states. Arrays are nan where ``status != VALID`` (``q`` is kept for
+    JOINT_LIMIT states, to show which limit is broken).
 
     Attributes
     ----------
@@ -108,7 +111,11 @@ def _check_configuration(configuration) -> int:
     return int(configuration)
 
 
-def state_cost(task: MillingTask, k, dalpha, configuration: int) -> StateCosts:
+# States per work unit: small enough to stay in cache, large enough to amortise numpy's call overhead.
+CHUNK_STATES = 12288
+
+
+def state_cost(task: MillingTask, k, dalpha, configuration: int, workers: int | None = None) -> StateCosts:
     """State cost (Eq. 7-11) of the states (k, dalpha); k and dalpha broadcast and are flattened to (N,).
 
     Parameters
@@ -119,10 +126,31 @@ def state_cost(task: MillingTask, k, dalpha, configuration: int) -> StateCosts:
         Process DoF (rad), within the process bounds.
     configuration : int
         KUKA Status of the IK branch to use (0..7).
+    workers : int, optional
+        Threads for large batches (numpy releases the GIL in the kernels); default: the CPU count, at
+        most 4. Results do not depend on it.
     """
     configuration = _check_configuration(configuration)
     k, da = np.broadcast_arrays(np.asarray(k, dtype=float), np.asarray(dalpha, dtype=float))
     k, da = k.ravel(), da.ravel()
+    tcp_frames(task, k[:0], da[:0])  # validate bounds once, before any work is split
+    finite_array("k", k)
+    finite_array("dalpha", da)
+    n = k.size
+    if n <= CHUNK_STATES:
+        return _state_cost_flat(task, k, da, configuration)
+    chunks = [slice(i, min(i + CHUNK_STATES, n)) for i in range(0, n, CHUNK_STATES)]
+    workers = min(4, os.cpu_count() or 1) if workers is None else max(1, int(workers))
+    if workers == 1:
+        parts = [_state_cost_flat(task, k[c], da[c], configuration) for c in chunks]
+    else:
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            parts = list(pool.map(lambda c: _state_cost_flat(task, k[c], da[c], configuration), chunks))
+    return StateCosts(*(np.concatenate([getattr(p, f.name) for p in parts])
+                        for f in fields(StateCosts) if f.name != "configuration"), configuration)
+
+
+def _state_cost_flat(task: MillingTask, k: np.ndarray, da: np.ndarray, configuration: int) -> StateCosts:
     res = task.resource
     robot, tool = res.robot, res.tool
     tcp_world = tcp_frames(task, k, da)
@@ -165,14 +193,17 @@ def _deviation(res, q: np.ndarray, force_base: np.ndarray):
     return dx, tau, dq
 
 
-def cost_map(task: MillingTask, k_values, dalpha_values, configuration: int) -> CostMap:
-    """State costs over the grid k_values (nk,) x dalpha_values (na,) rad -> :class:`CostMap`."""
+def cost_map(task: MillingTask, k_values, dalpha_values, configuration: int, workers: int | None = None) -> CostMap:
+    """State costs over the grid k_values (nk,) x dalpha_values (na,) rad -> :class:`CostMap`.
+
+    ``workers`` as in :func:`state_cost`.
+    """
     kv = finite_array("k_values", k_values)
     av = finite_array("dalpha_values", dalpha_values)
     if kv.ndim != 1 or av.ndim != 1:
         raise ShapeError("k_values/dalpha_values", "(nk,), (na,)", kv.shape + av.shape)
     kk, aa = np.meshgrid(kv, av, indexing="ij")
-    s = state_cost(task, kk, aa, configuration)
+    s = state_cost(task, kk, aa, configuration, workers)
     shape = kk.shape
     return CostMap(kv, av, s.cost_m.reshape(shape), s.deviation_m.reshape(shape + (3,)),
                    s.q.reshape(shape + (6,)), s.status.reshape(shape), s.configuration)

@@ -148,6 +148,21 @@ def test_cost_map_equals_state_costs_and_has_the_grid_shape(square):
             np.testing.assert_allclose(cm.cost_m[i, j], s.cost_m[0], rtol=1e-14)
 
 
+def test_threads_and_chunks_do_not_change_results(square):
+    from stiffmill.core.cost import CHUNK_STATES
+
+    task, cfg = square.task, square.configuration
+    n = 2 * CHUNK_STATES + 17
+    k = np.linspace(0, 400, n)
+    a = np.linspace(-np.pi, np.pi, n)[::-1]
+    one, many = state_cost(task, k, a, cfg, workers=1), state_cost(task, k, a, cfg, workers=3)
+    np.testing.assert_array_equal(one.cost_m, many.cost_m)
+    np.testing.assert_array_equal(one.status, many.status)
+    np.testing.assert_array_equal(one.q, many.q)
+    part = state_cost(task, k[CHUNK_STATES - 5:CHUNK_STATES + 5], a[CHUNK_STATES - 5:CHUNK_STATES + 5], cfg)
+    np.testing.assert_array_equal(part.cost_m, one.cost_m[CHUNK_STATES - 5:CHUNK_STATES + 5])
+
+
 def test_corner_step_at_k_equal_l(square):
     """At k = l the state belongs to edge 1; just past it the force and frame turn with edge 2."""
     task, cfg = square.task, square.configuration

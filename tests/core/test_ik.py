@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from stiffmill.core.ik import (elbow_threshold, inverse_kinematics, nearest_turn, status_of, turn_of,
                                turn_variants, within_limits)
@@ -87,3 +88,26 @@ def test_within_limits_with_margin(robot):
     q = np.radians([0, -90, 90, 0, 120, 0])
     assert within_limits(robot, q)
     assert not within_limits(robot, q, margin_rad=np.radians(5))
+
+
+def test_solutions_equal_an_independent_opw_implementation(robot, rng):
+    """rs-opw-kinematics (Rust, via py-opw-kinematics) with the reference's KUKA parameters."""
+    opw = pytest.importorskip("py_opw_kinematics")
+    p = robot.opw
+    model = opw.KinematicModel(a1=p.a1 * 1e3, a2=p.a2 * 1e3, b=p.b * 1e3, c1=p.c1 * 1e3, c2=p.c2 * 1e3,
+                               c3=p.c3 * 1e3, c4=p.c4 * 1e3, offsets=(0, -np.pi / 2, 0, 0, 0, 0),
+                               flip_axes=(True, False, False, True, False, True))
+    other = opw.Robot(model, degrees=False)
+    kin = robot.kinematics
+    q = rng.uniform(kin.lower, kin.upper, size=(300, 6))
+    q = q[_away_from_singularities(robot, q)]
+    ours, reach = inverse_kinematics(robot, flange_pose(robot, q))
+    for i in range(len(q)):
+        theirs = np.array(other.inverse(other.forward(tuple(q[i]))))
+        np.testing.assert_allclose(other.forward(tuple(q[i])).as_matrix()[:3, 3], flange_pose(robot, q[i])[:3, 3] * 1e3,
+                                   atol=1e-9)
+        assert len(theirs) == reach[i].sum()
+        mine = ours[i][reach[i]]
+        for s in theirs:
+            d = np.abs(np.mod(mine - s + np.pi, 2 * np.pi) - np.pi).max(axis=1)
+            assert d.min() < 1e-9
