@@ -42,4 +42,12 @@ class ShapeError(InputError):
 
 
 class PlanningError(StiffmillError):
-    """No valid plan can be made for a task."""
+    """No valid plan can be made for a task.
+
+    ``k_ranges`` lists the stretches ``(k_from, k_to, reason)`` of the path where no valid state exists,
+    when that is why.
+    """
+
+    def __init__(self, message: str, k_ranges: list | tuple = ()):
+        self.k_ranges = [tuple(r) for r in k_ranges]
+        super().__init__(message)

@@ -30,7 +30,7 @@ from .robot import OpwParameters, Robot
 
 __all__ = [
     "N_BRANCHES", "opw_forward", "inverse_kinematics", "status_of", "turn_of", "within_limits",
-    "nearest_turn", "turn_variants", "elbow_threshold",
+    "nearest_turn", "turn_variants", "elbow_threshold", "shoulder_distance_m", "wrap_angle",
 ]
 
 N_BRANCHES = 8
@@ -45,9 +45,12 @@ def _q_to_theta(opw: OpwParameters, q: np.ndarray) -> np.ndarray:
     return np.asarray(opw.signs) * q - np.asarray(opw.offsets)
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
+def wrap_angle(a) -> np.ndarray:
     """Angles to (-pi, pi]."""
-    return np.pi - np.mod(np.pi - a, 2 * np.pi)
+    return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2 * np.pi)
+
+
+_wrap = wrap_angle
 
 
 def elbow_threshold(opw: OpwParameters) -> float:
@@ -162,14 +165,22 @@ def inverse_kinematics(robot: Robot, flange, status: int | None = None):
     return q, reach
 
 
+def _wrist_x_in_a1(opw: OpwParameters, q: np.ndarray) -> np.ndarray:
+    t = _q_to_theta(opw, q)
+    phi = t[..., 1] + t[..., 2]
+    return opw.a1 + opw.c2 * np.sin(t[..., 1]) + opw.c3 * np.sin(phi) + opw.a2 * np.cos(phi)
+
+
+def shoulder_distance_m(robot: Robot, q) -> np.ndarray:
+    """Distance of the wrist centre from the A1 axis (m): (..., 6) -> (...); 0 is the shoulder singularity."""
+    return np.hypot(_wrist_x_in_a1(robot.opw, np.asarray(q, dtype=float)), robot.opw.b)
+
+
 def status_of(robot: Robot, q) -> np.ndarray:
     """KUKA Status (0..7) of joint values (..., 6) -> (...) int."""
     q = np.asarray(q, dtype=float)
     opw = robot.opw
-    t = _q_to_theta(opw, q)
-    phi = t[..., 1] + t[..., 2]
-    x_a1 = opw.a1 + opw.c2 * np.sin(t[..., 1]) + opw.c3 * np.sin(phi) + opw.a2 * np.cos(phi)
-    bit0 = x_a1 < 0
+    bit0 = _wrist_x_in_a1(opw, q) < 0
     bit1 = _wrap(q[..., 2] - elbow_threshold(opw)) >= 0
     bit2 = q[..., 4] <= 0
     return bit0.astype(int) | (bit1.astype(int) << 1) | (bit2.astype(int) << 2)

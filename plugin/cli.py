@@ -10,6 +10,8 @@ import numpy as np
 from stiffmill.core.errors import StiffmillError
 
 EXAMPLES = """examples:
+  stiffmill plan examples/square/task.json --out out/square
+  stiffmill plan examples/square/task.json --out out/trrt --planner trrt --seed 7
   stiffmill demo examples/square/task.json
   stiffmill demo examples/square/task.json --torque-unit N.mm --dalpha-step-deg 2
   stiffmill state examples/square/task.json --k 150 --dalpha-deg 30
@@ -56,6 +58,46 @@ def cmd_state(args) -> int:
     return 0 if status is StateStatus.VALID else 3
 
 
+def cmd_plan(args) -> int:
+    import time
+
+    from stiffmill.adapters.outputs import plan_files, write_outputs
+    from stiffmill.core.planning.plan import PlanOptions, plan_task
+
+    t0 = time.perf_counter()
+    tf = _load(args.task, args.torque_unit)
+    t_import = time.perf_counter() - t0
+    cfg = tf.configuration if args.configuration is None else args.configuration
+    opts = PlanOptions(planner=args.planner, objective=args.objective, seed=args.seed, time_limit_s=args.time_limit,
+                       k_step=args.k_step, dalpha_step_deg=args.dalpha_step_deg)
+    plan = plan_task(tf.task, cfg, opts)
+    t1 = time.perf_counter()
+    files = plan_files(plan, {"import": round(t_import, 6)})
+    written = write_outputs(files, args.out)
+    print(format_plan_summary(plan))
+    print(f"wrote {', '.join(str(p) for p in written)} ({time.perf_counter() - t1:.3f} s)")
+    return 0
+
+
+def format_plan_summary(plan) -> str:
+    p, b = plan.path, plan.baseline
+    imp = plan.improvement
+    o = plan.options
+    lines = [
+        f"planned with {o.planner} ({o.objective}, seed {o.seed}) in {plan.planning_time_s:.3f} s; "
+        f"cost map {plan.timings['cost_map']:.3f} s; torque unit {plan.task.resource.compliance.torque_unit}",
+        f"  deviation  optimised: max {p.max_deviation_mm:.3f} mm, mean {p.mean_deviation_mm:.3f} mm, "
+        f"mechanical work {p.mechanical_work:.4f}",
+        f"  deviation  baseline delta-alpha = 0: max {b.max_deviation_mm:.3f} mm, mean {b.mean_deviation_mm:.3f} mm",
+        f"  improvement: max {imp['max_deviation']:.1f} %, mean {imp['mean_deviation']:.1f} %",
+    ]
+    if not p.valid:
+        lines += ["  WARNING, the planned path is not a valid motion:"] + [f"    {v}" for v in p.violations]
+    if not b.valid:
+        lines += ["  the baseline is not a valid motion:"] + [f"    {v}" for v in b.violations]
+    return "\n".join(lines)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="stiffmill", description="Stiffness-optimal motion for robotic milling.",
                                 epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -72,6 +114,17 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--k-step", type=float, default=1.0, help="grid step in k (default 1)")
     d.add_argument("--dalpha-step-deg", type=float, default=1.0, help="grid step in delta-alpha (default 1 deg)")
     d.set_defaults(func=cmd_demo)
+
+    pl = sub.add_parser("plan", help="plan the stiffest motion of a task and write plan.json and joints.csv")
+    common(pl)
+    pl.add_argument("--out", required=True, help="output folder (created; files in it are replaced whole)")
+    pl.add_argument("--planner", choices=["dp", "trrt"], default="dp")
+    pl.add_argument("--objective", choices=["mechanical-work", "mean", "max"], default="mechanical-work")
+    pl.add_argument("--seed", type=int, default=1)
+    pl.add_argument("--time-limit", type=float, default=10.0, help="T-RRT time limit in s (default 10)")
+    pl.add_argument("--k-step", type=float, default=1.0)
+    pl.add_argument("--dalpha-step-deg", type=float, default=1.0)
+    pl.set_defaults(func=cmd_plan)
 
     s = sub.add_parser("state", help="evaluate one state (k, delta-alpha) in detail")
     common(s)

@@ -1,0 +1,89 @@
+"""The ``plan.json`` contract (``stiffmill.plan/1``): a plan in mm and deg, base frame of the robot.
+
+The JSON Schema is ``adapters/schemas/plan.schema.json``; the Zenoh service replies with the same document.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from stiffmill.core.planning.plan import Plan
+from stiffmill.core.planning.path import EvaluatedPath
+
+from .units import m_to_mm, rad_to_deg
+
+__all__ = ["SCHEMA", "SCHEMA_PATH", "plan_to_dict", "plan_json"]
+
+SCHEMA = "stiffmill.plan/1"
+SCHEMA_PATH = Path(__file__).parent / "schemas" / "plan.schema.json"
+
+
+def _num(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _mm_frames(t: np.ndarray) -> list:
+    t = np.array(t, dtype=float)
+    t[..., :3, 3] = m_to_mm(t[..., :3, 3])
+    return np.round(t, 9).tolist()
+
+
+def _figures(path: EvaluatedPath) -> dict:
+    return {"max_deviation_mm": _num(path.max_deviation_mm), "mean_deviation_mm": _num(path.mean_deviation_mm),
+            "mechanical_work": _num(path.mechanical_work), "valid_motion": path.valid,
+            "violations": list(path.violations)}
+
+
+def plan_to_dict(plan: Plan, timings: dict | None = None) -> dict:
+    """The plan as the ``stiffmill.plan/1`` document (JSON-ready: lists, numbers, strings; nan -> null)."""
+    from stiffmill.core.ik import status_of, turn_of
+
+    task, path, opts = plan.task, plan.path, plan.options
+    q_deg = rad_to_deg(path.q)
+    reach = np.isfinite(path.q).all(axis=1)
+    status = int(plan.configuration)
+    turn = int(turn_of(path.q[reach][0])) if reach.any() else None
+    if reach.any():
+        status = int(status_of(task.resource.robot, path.q[reach][0]))
+    summary = _figures(path)
+    summary.update({
+        "planner": opts.planner, "objective": opts.objective, "seed": int(opts.seed), "epsilon": opts.epsilon,
+        "planning_time_s": round(plan.planning_time_s, 6),
+        "torque_unit": task.resource.compliance.torque_unit,
+        "baseline": _figures(plan.baseline),
+        "improvement_pct": {k: _num(v) for k, v in plan.improvement.items()},
+    })
+    all_timings = {k: round(v, 6) for k, v in plan.timings.items()}
+    all_timings.update(timings or {})
+    return {
+        "schema": SCHEMA,
+        "task": {
+            "name": task.name,
+            "l": task.product.l,
+            "edges": [{"name": e.name, "start_mm": m_to_mm(e.start).round(9).tolist(),
+                       "end_mm": m_to_mm(e.end).round(9).tolist(), "feed_dir": e.feed_dir.round(12).tolist(),
+                       "tool_dir": e.tool_dir.round(12).tolist()} for e in task.product.edges],
+            "robot": task.resource.robot.name,
+            "tool": task.resource.tool.name,
+            "process_force_n_magnitude": task.process.force_magnitude_n,
+        },
+        "rmp_path": [[_num(k), _num(a)] for k, a in zip(path.k, rad_to_deg(path.dalpha))],
+        "joint_path_deg": [[_num(x) for x in row] for row in np.round(q_deg, 9)],
+        "configuration": {"status": status, "turn": turn},
+        "flange_to_tcp": _mm_frames(task.resource.tool.flange_to_tcp),
+        "tcp_frames": _mm_frames(path.tcp_frames),
+        "process_force_n": np.round(path.force_base_n, 9).tolist(),
+        "tcp_deviation_mm": [[_num(x) for x in row] for row in np.round(m_to_mm(path.deviation_m), 9)],
+        "state_cost_mm": [_num(x) for x in np.round(path.cost_mm, 9)],
+        "timings": all_timings,
+        "summary": summary,
+    }
+
+
+def plan_json(plan: Plan, timings: dict | None = None) -> str:
+    """The plan document as JSON text."""
+    return json.dumps(plan_to_dict(plan, timings), indent=1, allow_nan=False)

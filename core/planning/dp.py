@@ -1,0 +1,201 @@
+"""Globally optimal motion on the RMP grid by dynamic programming.
+
+The path visits every k column of the grid once, moving from column i to i+1 by a change of
+delta_alpha of a few grid steps; at a corner the change is centred on the jump -phi_m that keeps the tool's
+heading (see :mod:`.rmp`). A transition is allowed when both states are valid and every joint makes its
+change in the time the feed takes for that stretch (:func:`~.rmp.joint_step_ok`); the configuration is
+the grid's. Among all such grid paths from the start to the goal state (Eq. 15) the one of least
+objective is found exactly: mechanical work and mean deviation are sums over transitions; the maximum
+deviation is a bottleneck (minimax), ties broken by the mean.
+
+Transitions are tried for |delta_alpha change| = 0, 1, 2, ... grid steps until two successive sizes
+admit no transition anywhere (joint motion grows with the change, so larger ones are not feasible either),
+or the sound bound sum_j(v_j) dt / d_alpha is reached.
+"""
+from __future__ import annotations
+
+import os
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import PlanningError
+from .grid import RmpGrid, invalid_k_ranges
+from .objectives import DEFAULT_EPSILON, check_objective
+from .rmp import TURNABLE_JOINTS
+
+__all__ = ["DpResult", "plan_dp", "start_goal_columns", "transition_shifts"]
+
+
+@dataclass(frozen=True)
+class DpResult:
+    """The optimal grid path: one delta-alpha column index per k row, and its objective value."""
+
+    columns: np.ndarray
+    value: float
+    objective: str
+    seconds: float
+    max_shift: int
+
+
+def start_goal_columns(grid: RmpGrid) -> tuple[int, int]:
+    """Eq. (15): the delta-alpha columns of least state cost among the valid states at k_min and k_max."""
+    for row, name in ((0, "start (k = 0)"), (-1, "goal (k = n l)")):
+        if not grid.valid[row].any():
+            ranges = "; ".join(f"k {a:g}..{b:g}: {r}" for a, b, r in invalid_k_ranges(grid))
+            raise PlanningError(f"no valid state at the {name}; k ranges with no valid state: {ranges}",
+                                invalid_k_ranges(grid))
+    c = np.where(grid.valid, grid.cost_mm, np.inf)
+    return int(np.argmin(c[0])), int(np.argmin(c[-1]))
+
+
+def transition_shifts(grid: RmpGrid) -> np.ndarray:
+    """(nk - 1,) column shift that keeps the tool's heading from row i to i+1 (non-zero at corners)."""
+    theta = grid.space.heading_offset(grid.k)
+    return -np.rint(np.diff(theta) / grid.dalpha_step).astype(int)
+
+
+def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = DEFAULT_EPSILON,
+            start: int | None = None, goal: int | None = None) -> DpResult:
+    """The optimal grid path for ``objective`` ("mechanical-work", "mean" or "max").
+
+    ``start``/``goal`` are column indices; by default those of Eq. (15).
+    """
+    check_objective(objective)
+    t0 = time.perf_counter()
+    space = grid.space
+    s0, g0 = start_goal_columns(grid)
+    start = s0 if start is None else int(start)
+    goal = g0 if goal is None else int(goal)
+    nk, na_grid = grid.cost_mm.shape
+    # a full turn of delta-alpha is a circle: its last column is its first
+    circular = grid.circular
+    na = na_grid - 1 if circular else na_grid
+    start, goal = start % na, goal % na
+    cost = np.where(grid.valid, grid.cost_mm, np.inf)[:, :na]
+    q = grid.q[:, :na]
+    shift = transition_shifts(grid)
+    dk = np.diff(grid.k)
+    dt = dk * space.seconds_per_k(grid.k[1:])
+    theta_deg = np.degrees(space.heading_offset(grid.k))
+    step_deg = np.degrees(grid.dalpha_step)
+    v = space.task.resource.robot.kinematics.velocity * space.thresholds.joint_speed_fraction
+    bound = int(min(na - 1, np.ceil(np.sum(v) * dt.max() / grid.dalpha_step)))
+
+    # Transitions into (row i+1, column j) from column j - shift_i - d of row i, for d = 0, +1, -1, +2, ...
+    # until two successive sizes |d| admit none. Dense, joint by joint: each test is a few passes over
+    # cache-sized (nk-1, na) arrays.
+    # single precision for the joint-speed test: 0.5 urad of rounding against steps of ~0.1 rad
+    q_joint = [np.ascontiguousarray(q[..., jn], dtype=np.float32) for jn in range(6)]
+    limit = (v[None, :] * dt[:, None]).astype(np.float32)  # (nk-1, 6) largest joint change per row
+    turnable = TURNABLE_JOINTS
+
+    corner_rows = np.flatnonzero(shift != 0)
+
+    def padded(a: np.ndarray, fill: float) -> np.ndarray:
+        """Rows of ``a`` with a copy (circular) or ``fill`` on both sides, for shifting by slicing."""
+        side = a if circular else np.full_like(a, fill)
+        return np.concatenate([side, a, side], axis=1)
+
+    def minus_shifted(target: np.ndarray, p: np.ndarray, d: int) -> np.ndarray:
+        """target[i, j] - a[i, j - shift_i - d], with ``p = padded(a)``: a slice, fixed up at the corner rows."""
+        out = target - p[:, na - d:2 * na - d]
+        for r in corner_rows:
+            e = int(shift[r]) + d
+            out[r] = target[r] - (p[r, na - e:2 * na - e] if -na < e < na else np.nan)
+        return out
+
+    c_to = cost[1:]
+    c_pad = padded(cost[:-1], np.nan)
+    q_pad = [padded(qj[:-1], np.nan) for qj in q_joint]
+    def transitions(d: int):
+        """Step costs (inf where not allowed) of the transitions with column change d beyond the corner shift."""
+        rise = minus_shifted(c_to, c_pad, d)  # c_dst - c_src; nan/inf where either is invalid
+        ok = np.isfinite(rise)
+        for jn in range(6):
+            diff = minus_shifted(q_joint[jn][1:], q_pad[jn], d)
+            if turnable[jn]:
+                diff -= np.float32(2 * np.pi) * np.rint(diff * np.float32(1 / (2 * np.pi)))
+            with np.errstate(invalid="ignore"):
+                ok &= np.abs(diff) <= limit[:, jn, None]
+        if not ok.any():
+            return None
+        with np.errstate(invalid="ignore"):
+            if objective == "mechanical-work":
+                # heading change: the column change plus the corner turn (they cancel when d = 0)
+                dpsi = (shift + d) * step_deg + np.diff(theta_deg)
+                step = np.maximum(rise, 0.0) + epsilon * np.hypot(dk, dpsi)[:, None]
+            else:  # mean: trapezoid of the cost over k (also the tie-break of max): (2 c_dst - rise) / 2 dk
+                step = (c_to - 0.5 * rise) * dk[:, None]
+        return np.where(ok, step, np.inf)
+
+    offsets, steps = [], []
+    empty_run = 0
+    sizes_per_batch = 2
+    with ThreadPoolExecutor(max_workers=min(4, os.cpu_count() or 1)) as pool:
+        size = 0
+        while size <= bound and empty_run < 2:
+            batch = [sz for sz in range(size, min(size + sizes_per_batch, bound + 1))]
+            ds = [d for sz in batch for d in ((0,) if sz == 0 else (sz, -sz))]
+            results = dict(zip(ds, pool.map(transitions, ds)))
+            for sz in batch:
+                any_ok = False
+                for d in ((0,) if sz == 0 else (sz, -sz)):
+                    if results[d] is not None:
+                        offsets.append(d)
+                        steps.append(results[d])
+                        any_ok = True
+                empty_run = 0 if any_ok else empty_run + 1
+                if empty_run >= 2:
+                    break
+            size += sizes_per_batch
+    if not steps:
+        raise PlanningError("no valid motion between any two neighbouring k rows of the grid")
+    offsets = np.array(offsets)
+    max_shift = int(np.max(np.abs(offsets)))
+    step_all = np.stack(steps, axis=1)  # (nk-1, D, na)
+    ar = np.arange(na)
+    src_cache: dict[int, np.ndarray] = {}
+
+    value = np.full((nk, na), np.inf)
+    back = np.full((nk, na), -1, dtype=np.int64)
+    if objective == "max":
+        second = np.full((nk, na), np.inf)
+        value[0, start] = cost[0, start]
+        second[0, start] = 0.0
+    else:
+        value[0, start] = 0.0
+    for i in range(nk - 1):
+        s = src_cache.get(int(shift[i]))
+        if s is None:
+            s = ar[None, :] - shift[i] - offsets[:, None]
+            s = s % na if circular else np.clip(s, 0, na - 1)
+            src_cache[int(shift[i])] = s
+        st = step_all[i]
+        if objective == "max":
+            prim = np.where(np.isfinite(st), np.maximum(value[i][s], cost[i + 1][None, :]), np.inf)
+            best = prim.min(axis=0)
+            sec = np.where(prim <= best * (1 + 1e-12), second[i][s] + st, np.inf)
+            pick = np.argmin(sec, axis=0)
+            value[i + 1] = prim[pick, ar]
+            second[i + 1] = sec[pick, ar]
+        else:
+            cand = value[i][s] + st
+            pick = np.argmin(cand, axis=0)
+            value[i + 1] = cand[pick, ar]
+        back[i + 1] = np.where(np.isfinite(value[i + 1]), s[pick, ar], -1)
+        if not np.isfinite(value[i + 1]).any():
+            ranges = "; ".join(f"k {a:g}..{b:g}: {r}" for a, b, r in invalid_k_ranges(grid))
+            raise PlanningError(f"no valid motion reaches k = {grid.k[i + 1]:g} (last reachable k = {grid.k[i]:g})"
+                                + (f"; k ranges with no valid state: {ranges}" if ranges else
+                                   ": the joint speeds needed exceed the robot's limits there"), invalid_k_ranges(grid))
+    if not np.isfinite(value[-1, goal]):
+        raise PlanningError(f"the goal state (k = {grid.k[-1]:g}, delta-alpha = {np.degrees(grid.dalpha[goal]):g} deg) "
+                            "cannot be reached by a valid motion from the start")
+    cols = np.empty(nk, dtype=np.int64)
+    cols[-1] = goal
+    for i in range(nk - 1, 0, -1):
+        cols[i - 1] = back[i, cols[i]]
+    return DpResult(cols, float(value[-1, goal]), objective, time.perf_counter() - t0, max_shift)

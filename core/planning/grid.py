@@ -1,0 +1,107 @@
+"""The RMP space sampled on a regular (k, delta_alpha) grid: state costs, joint values and validity."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._checks import finite_scalar
+from ..cost import StateStatus, state_cost
+from ..errors import InputError
+from .rmp import RmpSpace, Validity, state_validity
+
+__all__ = ["RmpGrid", "evaluate_grid", "invalid_k_ranges"]
+
+
+@dataclass(frozen=True)
+class RmpGrid:
+    """State costs over the grid (nk, na). ``cost_mm`` is nan where ``validity != VALID``.
+
+    Attributes
+    ----------
+    k : (nk,) float;  dalpha : (na,) float, rad
+    cost_mm : (nk, na) float -- state cost |dx| in mm (the planners' unit)
+    q : (nk, na, 6) float -- joint values (rad), nan where unreachable
+    validity : (nk, na) int8 -- :class:`~stiffmill.core.planning.rmp.Validity`
+    seconds : float -- time taken to evaluate the grid
+    """
+
+    space: RmpSpace
+    k: np.ndarray
+    dalpha: np.ndarray
+    cost_mm: np.ndarray
+    q: np.ndarray
+    validity: np.ndarray
+    seconds: float
+
+    @property
+    def valid(self) -> np.ndarray:
+        return self.validity == Validity.VALID
+
+    @property
+    def circular(self) -> bool:
+        """True when delta-alpha spans a full turn, so that its first and last columns are one state."""
+        return abs(self.dalpha[-1] - self.dalpha[0] - 2 * np.pi) < 1e-9
+
+    @property
+    def dalpha_step(self) -> float:
+        return float(self.dalpha[1] - self.dalpha[0]) if self.dalpha.size > 1 else 0.0
+
+    def column(self, dalpha: float) -> int:
+        """Index of the grid column nearest delta_alpha (rad)."""
+        return int(np.argmin(np.abs(self.dalpha - dalpha)))
+
+    def cost_at(self, k, dalpha) -> np.ndarray:
+        """Bilinear interpolation of the state cost (mm); nan unless all four grid neighbours are valid."""
+        k = np.asarray(k, dtype=float)
+        a = np.asarray(dalpha, dtype=float)
+        fi = np.clip((k - self.k[0]) / (self.k[1] - self.k[0]), 0, self.k.size - 1)
+        fj = np.clip((a - self.dalpha[0]) / self.dalpha_step, 0, self.dalpha.size - 1)
+        i0 = np.minimum(np.floor(fi).astype(int), self.k.size - 2)
+        j0 = np.minimum(np.floor(fj).astype(int), self.dalpha.size - 2)
+        u, v = fi - i0, fj - j0
+        c = self.cost_mm
+        return ((1 - u) * (1 - v) * c[i0, j0] + u * (1 - v) * c[i0 + 1, j0]
+                + (1 - u) * v * c[i0, j0 + 1] + u * v * c[i0 + 1, j0 + 1])
+
+
+def evaluate_grid(space: RmpSpace, k_step: float = 1.0, dalpha_step_deg: float = 1.0,
+                  workers: int | None = None) -> RmpGrid:
+    """Evaluate state costs and validity on the grid of the RMP bounds (Eq. 14) with the given steps."""
+    import time
+
+    finite_scalar("dalpha_step_deg", dalpha_step_deg, positive=True)
+    task = space.task
+    k = task.product.k_grid(k_step)
+    lo, hi = space.bounds[1]
+    count = (hi - lo) / np.radians(dalpha_step_deg)
+    if abs(count - round(count)) > 1e-6 or round(count) < 1:
+        raise InputError("dalpha_step_deg", dalpha_step_deg,
+                         f"does not divide the delta-alpha range [{np.degrees(lo):g}, {np.degrees(hi):g}] deg into whole steps")
+    a = np.linspace(lo, hi, int(round(count)) + 1)
+    t0 = time.perf_counter()
+    kk, aa = np.meshgrid(k, a, indexing="ij")
+    s = state_cost(task, kk, aa, space.configuration, workers)
+    shape = kk.shape
+    validity = state_validity(task, s.q, s.status != StateStatus.UNREACHABLE, space.thresholds).reshape(shape)
+    cost = np.where(validity == Validity.VALID, s.cost_m.reshape(shape) * 1e3, np.nan)
+    return RmpGrid(space, k, a, cost, s.q.reshape(shape + (6,)), validity, time.perf_counter() - t0)
+
+
+def invalid_k_ranges(grid: RmpGrid) -> list[tuple[float, float, str]]:
+    """The stretches of k where no delta-alpha gives a valid state, with the most common reason."""
+    dead = ~grid.valid.any(axis=1)
+    out = []
+    i = 0
+    while i < dead.size:
+        if not dead[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < dead.size and dead[j + 1]:
+            j += 1
+        codes = grid.validity[i:j + 1].ravel()
+        reason = Validity(int(np.bincount(codes[codes != 0]).argmax())).name if np.any(codes) else "INVALID"
+        out.append((float(grid.k[i]), float(grid.k[j]), reason))
+        i = j + 1
+    return out

@@ -1,0 +1,120 @@
+"""A path in the RMP space evaluated exactly along its samples, and checked as a milling motion."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..cost import StateStatus, state_cost, tcp_frames
+from ..ik import status_of
+from .objectives import DEFAULT_EPSILON, max_deviation, mean_deviation, mechanical_work
+from .rmp import TURNABLE_JOINTS, RmpSpace, Validity, state_validity
+
+__all__ = ["EvaluatedPath", "evaluate_path", "unwrap_joints"]
+
+
+@dataclass(frozen=True)
+class EvaluatedPath:
+    """A path sampled at (k_i, dalpha_i) with everything the outputs need (base frame, SI).
+
+    ``violations`` lists, in words, every place where it is not a valid milling motion; ``valid`` is
+    True when there is none.
+    """
+
+    k: np.ndarray
+    dalpha: np.ndarray
+    psi_deg: np.ndarray
+    cost_mm: np.ndarray
+    q: np.ndarray
+    tcp_frames: np.ndarray
+    force_base_n: np.ndarray
+    deviation_m: np.ndarray
+    validity: np.ndarray
+    max_deviation_mm: float
+    mean_deviation_mm: float
+    mechanical_work: float
+    violations: tuple[str, ...]
+
+    @property
+    def valid(self) -> bool:
+        return not self.violations
+
+
+def unwrap_joints(space: RmpSpace, q: np.ndarray) -> tuple[np.ndarray, list[str]]:
+    """Make A1, A4, A6 continuous along a path (N, 6) and shift them by whole turns into the limits.
+
+    Returns the joint path and the problems left (a joint that would wind beyond its range).
+    """
+    kin = space.task.resource.robot.kinematics
+    q = np.array(q, dtype=float)
+    problems = []
+    ok = np.all(np.isfinite(q), axis=1)
+    if not ok.any():
+        return q, problems
+    for j in np.flatnonzero(TURNABLE_JOINTS):
+        col = np.unwrap(q[ok, j])
+        lo, hi = col.min(), col.max()
+        turns = [n for n in range(-3, 4) if lo + 2 * np.pi * n >= kin.lower[j] and hi + 2 * np.pi * n <= kin.upper[j]]
+        if turns:
+            n = min(turns, key=lambda t: abs((lo + hi) / 2 + 2 * np.pi * t))
+            col = col + 2 * np.pi * n
+        else:
+            problems.append(f"A{j + 1} would have to turn {np.degrees(hi - lo):.0f} deg along the path, "
+                            f"more than its range {np.degrees(kin.lower[j]):.0f}..{np.degrees(kin.upper[j]):.0f} deg allows")
+        q[ok, j] = col
+    return q, problems
+
+
+def _ranges(k: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(idx) > 1)
+    starts = np.r_[idx[0], idx[breaks + 1]]
+    ends = np.r_[idx[breaks], idx[-1]]
+    return [(float(k[a]), float(k[b])) for a, b in zip(starts, ends)]
+
+
+def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) -> EvaluatedPath:
+    """Exact state costs, joint path and motion checks along the samples (k_i, dalpha_i) (rad)."""
+    task, cfg, thr = space.task, space.configuration, space.thresholds
+    k = np.asarray(k, dtype=float)
+    da = np.asarray(dalpha, dtype=float)
+    s = state_cost(task, k, da, cfg)
+    validity = state_validity(task, s.q, s.status != StateStatus.UNREACHABLE, thr)
+    cost_mm = np.where(validity == Validity.VALID, s.cost_m * 1e3, np.nan)
+    psi_deg = np.degrees(np.unwrap(da + space.heading_offset(k)))
+    violations: list[str] = []
+
+    for code in sorted(set(validity.tolist()) - {Validity.VALID}):
+        spans = ", ".join(f"{a:g}..{b:g}" if a != b else f"{a:g}" for a, b in _ranges(k, validity == code))
+        violations.append(f"invalid states ({Validity(code).name}) at k {spans}")
+    if np.any(np.diff(k) < 0):
+        violations.append(f"k decreases at k {', '.join(f'{x:g}' for x in k[1:][np.diff(k) < 0][:5])}")
+    q, wind = unwrap_joints(space, s.q)
+    violations += wind
+    both = np.isfinite(q[:-1]).all(axis=1) & np.isfinite(q[1:]).all(axis=1)
+    if both.any():
+        dt = np.diff(k) * space.seconds_per_k(k[1:])
+        v = task.resource.robot.kinematics.velocity * thr.joint_speed_fraction
+        with np.errstate(divide="ignore", invalid="ignore"):
+            need = np.abs(np.diff(q, axis=0)) / dt[:, None]
+        fast = both & np.any(need > v + 1e-9, axis=1)
+        for a, b in _ranges(k[:-1], fast):
+            i0, i1 = int(np.searchsorted(k, a)), int(np.searchsorted(k, b))
+            worst = need[i0:i1 + 1].max(axis=0) / v
+            j = int(np.argmax(worst))
+            violations.append(f"joint speed too high between k {a:g} and {k[i1 + 1]:g}: A{j + 1} needs "
+                              f"{np.degrees(need[i0:i1 + 1, j].max()):.0f} deg/s, allowed {np.degrees(v[j]):.0f} deg/s")
+    reach = np.isfinite(q).all(axis=1)
+    if reach.any() and np.any(status_of(task.resource.robot, q[reach]) != cfg):
+        violations.append("the IK configuration changes along the path")
+
+    finite = np.isfinite(cost_mm)
+    figures = (max_deviation(cost_mm[finite]) if finite.any() else float("nan"),
+               mean_deviation(k[finite], cost_mm[finite]) if finite.any() else float("nan"),
+               mechanical_work(k[finite], psi_deg[finite], cost_mm[finite], epsilon) if finite.any() else float("nan"))
+    # nominal TCP frames of the task (Eq. 7) in the base frame; where the robot reaches them, FK(q) equals them
+    tcp = task.resource.world_in_base @ tcp_frames(task, k, da)
+    return EvaluatedPath(k, da, psi_deg, cost_mm, q, tcp, s.force_base_n, s.deviation_m, validity,
+                         *figures, tuple(violations))

@@ -1,0 +1,94 @@
+"""The global DP planner: exact on a hand-made valley, never worse than the baseline, valid motions."""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from stiffmill.core.ik import status_of, within_limits
+from stiffmill.core.planning import evaluate_path, plan_dp
+from stiffmill.core.planning.objectives import max_deviation, mean_deviation, mechanical_work
+
+
+def test_dp_follows_a_known_valley_exactly(square, straight_space, synthetic_grid):
+    space = straight_space(0.344, 400.0)  # 0.172 s per unit of k: up to 4 x 18 deg per step
+    k = space.task.product.k_grid(1.0)
+    a_deg = np.arange(-180.0, 180.5, 1.0)
+    valley = 60.0 * np.sin(2 * np.pi * k / 400.0)
+    cost = 1.0 + ((a_deg[None, :] - valley[:, None]) / 30.0) ** 2
+    g = synthetic_grid(space, 1.0, 1.0, cost)
+    best = np.argmin(cost[:, :-1], axis=1)  # the valley floor, row by row: feasible (< 1 deg per step)
+    for objective in ("mean", "max"):
+        np.testing.assert_array_equal(plan_dp(g, objective).columns, best)
+    # the mechanical work only counts rises: the floor between grid columns makes it stray by at most one
+    assert np.max(np.abs(plan_dp(g, "mechanical-work").columns - best)) <= 1
+
+
+@pytest.mark.parametrize("objective", ["mean", "max", "mechanical-work"])
+def test_dp_equals_exhaustive_search_on_a_small_problem(square, objective, straight_space, synthetic_grid):
+    import itertools
+
+    from stiffmill.core.planning.dp import start_goal_columns
+
+    # 7 rows x 7 columns (-30..30 deg by 10); A1 = delta-alpha / 4 may move 105 deg/s x dt = 5.25 deg per row,
+    # i.e. delta-alpha 21 deg: transitions of at most 2 columns; one state made invalid
+    space = straight_space(0.05 * 0.005 * 6, 6.0, (-30, 30))  # 0.05 s per unit of k
+    dt = space.seconds_per_k(1.0)
+    max_cols = int(np.floor(np.degrees(space.task.resource.robot.kinematics.velocity[0]) * dt * 4 / 10 + 1e-9))
+    rng = np.random.default_rng(7)
+    cost = rng.uniform(1.0, 2.0, size=(7, 7))
+    cost[3, 3] = np.nan
+    g = synthetic_grid(space, 1.0, 10.0, cost)
+    start, goal = start_goal_columns(g)
+    eps = 0.01
+
+    def value(seq):
+        c = cost[np.arange(7), seq]
+        if objective == "mean":
+            return np.sum((c[1:] + c[:-1]) / 2)
+        if objective == "max":
+            return np.max(c)
+        dpsi = np.diff(np.array(seq) * 10.0)
+        return np.sum(np.maximum(np.diff(c), 0)) + eps * np.sum(np.hypot(1.0, dpsi))
+
+    best = np.inf
+    for mid in itertools.product(range(7), repeat=5):
+        seq = (start, *mid, goal)
+        if np.any(np.abs(np.diff(seq)) > max_cols) or not np.all(np.isfinite(cost[np.arange(7), seq])):
+            continue
+        best = min(best, value(seq))
+    r = plan_dp(g, objective, epsilon=eps)
+    assert max_cols == 2
+    assert r.value == pytest.approx(best, rel=1e-12)
+    assert value(tuple(r.columns)) == pytest.approx(best, rel=1e-12)
+
+
+def test_dp_objectives_are_never_worse_than_baseline_or_trrt_like_paths(grid, space):
+    for objective, figure in (("mechanical-work", "mechanical_work"), ("mean", "mean_deviation_mm"),
+                              ("max", "max_deviation_mm")):
+        r = plan_dp(grid, objective)
+        path = evaluate_path(space, grid.k, grid.dalpha[r.columns])
+        base = evaluate_path(space, grid.k, np.zeros_like(grid.k))
+        assert path.valid, path.violations
+        assert getattr(path, figure) <= getattr(base, figure) + 1e-9
+        # DP's value is the objective of its own path, computed again from the samples
+        c = grid.cost_mm[np.arange(grid.k.size), r.columns]
+        recomputed = {"mechanical-work": mechanical_work(grid.k, path.psi_deg, c),
+                      "mean": mean_deviation(grid.k, c) * (grid.k[-1] - grid.k[0]),
+                      "max": max_deviation(c)}[objective]
+        assert r.value == pytest.approx(recomputed, rel=1e-9)
+
+
+def test_dp_path_is_a_valid_milling_motion(grid, space):
+    task = space.task
+    r = plan_dp(grid, "mean")
+    path = evaluate_path(space, grid.k, grid.dalpha[r.columns])
+    assert np.all(np.diff(path.k) > 0)  # forward
+    assert np.all(status_of(task.resource.robot, path.q) == space.configuration)  # one configuration
+    assert np.all(within_limits(task.resource.robot, path.q))  # joint limits, after unwrapping
+    dt = np.diff(path.k) * space.seconds_per_k(path.k[1:])
+    speed = np.abs(np.diff(path.q, axis=0)) / dt[:, None]
+    assert np.all(speed <= task.resource.robot.kinematics.velocity + 1e-9)  # joint speeds
+    # the same figures from the state costs of the exact model (not the grid)
+    np.testing.assert_allclose(path.cost_mm, grid.cost_mm[np.arange(grid.k.size), r.columns], rtol=1e-12)
