@@ -35,7 +35,8 @@ def _mm_frames(t: np.ndarray) -> list:
 def _figures(path: EvaluatedPath) -> dict:
     return {"max_deviation_mm": _num(path.max_deviation_mm), "mean_deviation_mm": _num(path.mean_deviation_mm),
             "mechanical_work": _num(path.mechanical_work), "valid_motion": path.valid,
-            "violations": list(path.violations)}
+            "violations": list(path.violations),
+            "stops": [{"k": k, "from_dalpha_deg": a, "to_dalpha_deg": b} for k, a, b in path.stops]}
 
 
 def plan_to_dict(plan: Plan, timings: dict | None = None) -> dict:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
-    "rot_x", "rot_y", "rot_z", "euler_zyx", "euler_zyx_from_matrix", "rpy_matrix",
+    "rot_x", "rot_y", "rot_z", "euler_zyx", "euler_zyx_from_matrix", "rpy_matrix", "rpy_from_matrix",
     "axis_angle", "transform", "invert", "frame_from_axes",
 ]
 
@@ -66,6 +66,12 @@ def euler_zyx_from_matrix(r) -> np.ndarray:
 def rpy_matrix(roll, pitch, yaw) -> np.ndarray:
     """URDF roll-pitch-yaw (rad) to a rotation: ``Rz(yaw) @ Ry(pitch) @ Rx(roll)``."""
     return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
+
+
+def rpy_from_matrix(r) -> np.ndarray:
+    """Inverse of :func:`rpy_matrix`: (..., 3, 3) -> (..., 3) roll, pitch, yaw (rad)."""
+    abc = euler_zyx_from_matrix(r)
+    return abc[..., ::-1]
 
 
 def axis_angle(axis, angle) -> np.ndarray:

@@ -23,7 +23,31 @@ from ._checks import finite_array, finite_scalar, unit_vector
 from .errors import InputError
 from .frames import frame_from_axes
 
-__all__ = ["Edge", "ProductModel"]
+__all__ = ["Edge", "ProductModel", "Workpiece"]
+
+
+@dataclass(frozen=True)
+class Workpiece:
+    """The workpiece geometry: a triangle mesh in world coordinates (m)."""
+
+    name: str
+    vertices: np.ndarray
+    triangles: np.ndarray
+
+    def __post_init__(self):
+        v = finite_array(f"workpiece {self.name!r}.vertices", self.vertices, (3,), "(n, 3)")
+        t = np.asarray(self.triangles)
+        if v.ndim != 2 or t.ndim != 2 or t.shape[1:] != (3,) or not np.issubdtype(t.dtype, np.integer):
+            raise InputError(f"workpiece {self.name!r}", (v.shape, t.shape), "needs vertices (n, 3) and integer triangles (m, 3)")
+        if t.size and (t.min() < 0 or t.max() >= len(v)):
+            raise InputError(f"workpiece {self.name!r}.triangles", int(t.max()), f"indexes beyond the {len(v)} vertices")
+        object.__setattr__(self, "vertices", v)
+        object.__setattr__(self, "triangles", t.astype(np.int64))
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(2, 3) lower and upper corner of the bounding box (m)."""
+        return np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
 
 
 @dataclass(frozen=True)
@@ -82,6 +106,7 @@ class ProductModel:
 
     edges: tuple[Edge, ...]
     l: float = 100.0
+    workpiece: Workpiece | None = None
     _starts: np.ndarray = field(init=False, repr=False, compare=False)
     _deltas: np.ndarray = field(init=False, repr=False, compare=False)
     _rotations: np.ndarray = field(init=False, repr=False, compare=False)

@@ -91,6 +91,10 @@ def format_plan_summary(plan) -> str:
         f"  deviation  baseline delta-alpha = 0: max {b.max_deviation_mm:.3f} mm, mean {b.mean_deviation_mm:.3f} mm",
         f"  improvement: max {imp['max_deviation']:.1f} %, mean {imp['mean_deviation']:.1f} %",
     ]
+    for name, path in (("optimised", p), ("baseline", b)):
+        if path.stops:
+            lines.append(f"  {name}: stops at corners to turn the spindle: " + ", ".join(
+                f"k {k:g} ({a0:.0f} -> {a1:.0f} deg)" for k, a0, a1 in path.stops))
     if not p.valid:
         lines += ["  WARNING, the planned path is not a valid motion:"] + [f"    {v}" for v in p.violations]
     if not b.valid:

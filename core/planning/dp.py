@@ -31,8 +31,13 @@ __all__ = ["DpResult", "plan_dp", "start_goal_columns", "transition_shifts"]
 
 @dataclass(frozen=True)
 class DpResult:
-    """The optimal grid path: one delta-alpha column index per k row, and its objective value."""
+    """The optimal grid path as (row, column) index pairs, k never decreasing, and its objective value.
 
+    Each k row appears once, except at corners where a stop is allowed: there the path lists the columns
+    the tool turns through (same row).
+    """
+
+    rows: np.ndarray
     columns: np.ndarray
     value: float
     objective: str
@@ -101,10 +106,11 @@ def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = 
 
     def minus_shifted(target: np.ndarray, p: np.ndarray, d: int) -> np.ndarray:
         """target[i, j] - a[i, j - shift_i - d], with ``p = padded(a)``: a slice, fixed up at the corner rows."""
-        out = target - p[:, na - d:2 * na - d]
-        for r in corner_rows:
-            e = int(shift[r]) + d
-            out[r] = target[r] - (p[r, na - e:2 * na - e] if -na < e < na else np.nan)
+        with np.errstate(invalid="ignore"):
+            out = target - p[:, na - d:2 * na - d]
+            for r in corner_rows:
+                e = int(shift[r]) + d
+                out[r] = target[r] - (p[r, na - e:2 * na - e] if -na < e < na else np.nan)
         return out
 
     c_to = cost[1:]
@@ -161,13 +167,25 @@ def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = 
 
     value = np.full((nk, na), np.inf)
     back = np.full((nk, na), -1, dtype=np.int64)
+    second = np.full((nk, na), np.inf)
     if objective == "max":
-        second = np.full((nk, na), np.inf)
         value[0, start] = cost[0, start]
         second[0, start] = 0.0
     else:
         value[0, start] = 0.0
+    edge_of_row = space.task.product.edge_index(grid.k)
+    corner_rows = set(np.flatnonzero(edge_of_row[1:] != edge_of_row[:-1]).tolist()) if space.thresholds.corner_stops else set()
+    turns: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     for i in range(nk - 1):
+        if i in corner_rows:
+            # a stop at the corner: the tool may turn about its axis in place, through valid states
+            sec_row = second[i] if objective == "max" else None
+            new_v, new_s, src, direction = _turn_in_place(value[i], sec_row, cost[i], objective, epsilon,
+                                                          float(np.degrees(grid.dalpha_step)), circular)
+            value[i] = new_v
+            if objective == "max":
+                second[i] = new_s
+            turns[i] = (src, direction)
         s = src_cache.get(int(shift[i]))
         if s is None:
             s = ar[None, :] - shift[i] - offsets[:, None]
@@ -197,5 +215,74 @@ def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = 
     cols = np.empty(nk, dtype=np.int64)
     cols[-1] = goal
     for i in range(nk - 1, 0, -1):
-        cols[i - 1] = back[i, cols[i]]
-    return DpResult(cols, float(value[-1, goal]), objective, time.perf_counter() - t0, max_shift)
+        arrived = int(turns[i][0][cols[i]]) if i in turns else int(cols[i])  # before the turn at a corner
+        cols[i - 1] = back[i, arrived]
+    rows_out, cols_out = [], []
+    for i in range(nk):
+        if i in turns:
+            src, direction = turns[i]
+            j_end = int(cols[i])
+            j = int(src[j_end])
+            rows_out.append(i)
+            cols_out.append(j)
+            while j != j_end:
+                j = (j + int(direction[j_end])) % na if circular else j + int(direction[j_end])
+                rows_out.append(i)
+                cols_out.append(j)
+        else:
+            rows_out.append(i)
+            cols_out.append(int(cols[i]))
+    rows_out, cols_out = np.array(rows_out), np.array(cols_out)
+    return DpResult(rows_out, cols_out, float(value[-1, goal]), objective, time.perf_counter() - t0, max_shift)
+
+
+def _turn_in_place(value, second, cost, objective, epsilon, step_deg, circular):
+    """Best value of each column of a corner row after an optional turn about the tool axis at a stop.
+
+    A turn runs monotonically one way through neighbouring valid columns (a detour never pays). Returns
+    the new values (and tie-break values for "max"), the column each turn starts from and its direction.
+    """
+    na = value.size
+    tiny = 1e-9 * step_deg  # prefers the shorter turn where the objective does not care
+
+    def sweep(order, d):
+        v = value.copy()
+        s2 = second.copy() if second is not None else None
+        src = np.arange(na)
+        for prev, cur in order:
+            if not (np.isfinite(v[prev]) and np.isfinite(cost[cur])):
+                continue
+            if objective == "mechanical-work":
+                cand = v[prev] + max(cost[cur] - cost[prev], 0.0) + epsilon * step_deg
+                better = cand < v[cur]
+            elif objective == "mean":
+                cand = v[prev] + tiny
+                better = cand < v[cur]
+            else:
+                cand = max(v[prev], cost[cur])
+                cand2 = s2[prev] + tiny
+                better = cand < v[cur] or (cand == v[cur] and cand2 < s2[cur])
+            if better:
+                v[cur] = cand
+                if s2 is not None:
+                    s2[cur] = cand2
+                src[cur] = src[prev]
+        return v, s2, src, d
+
+    laps = 2 if circular else 1
+    right = [((j - 1) % na, j % na) for j in range(1, na * laps)] if circular else [(j - 1, j) for j in range(1, na)]
+    left = [((j + 1) % na, j % na) for j in range(na * laps - 2, -1, -1)] if circular else [(j + 1, j) for j in range(na - 2, -1, -1)]
+    v0, s0 = value.copy(), (second.copy() if second is not None else None)
+    src0, dir0 = np.arange(na), np.zeros(na, dtype=np.int64)
+    for v, s2, src, d in (sweep(right, 1), sweep(left, -1)):
+        if objective == "max":
+            better = (v < v0) | ((v == v0) & (s2 < s0))
+        else:
+            better = v < v0
+        better &= src != np.arange(na)
+        v0 = np.where(better, v, v0)
+        if s0 is not None:
+            s0 = np.where(better, s2, s0)
+        src0 = np.where(better, src, src0)
+        dir0 = np.where(better, d, dir0)
+    return v0, s0, src0, dir0

@@ -10,7 +10,9 @@ from ..ik import status_of
 from .objectives import DEFAULT_EPSILON, max_deviation, mean_deviation, mechanical_work
 from .rmp import TURNABLE_JOINTS, RmpSpace, Validity, state_validity
 
-__all__ = ["EvaluatedPath", "evaluate_path", "unwrap_joints"]
+__all__ = ["EvaluatedPath", "evaluate_path", "unwrap_joints", "baseline_samples", "MAX_TURN_STEP_DEG"]
+
+MAX_TURN_STEP_DEG = 2.0  # a turn at a stop is listed state by state, at most this far apart
 
 
 @dataclass(frozen=True)
@@ -34,6 +36,7 @@ class EvaluatedPath:
     mean_deviation_mm: float
     mechanical_work: float
     violations: tuple[str, ...]
+    stops: tuple = ()
 
     @property
     def valid(self) -> bool:
@@ -91,6 +94,23 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
         violations.append(f"invalid states ({Validity(code).name}) at k {spans}")
     if np.any(np.diff(k) < 0):
         violations.append(f"k decreases at k {', '.join(f'{x:g}' for x in k[1:][np.diff(k) < 0][:5])}")
+    # turns in place (no feed): allowed only as stops at corners, listed in small steps
+    prod = task.product
+    still = np.flatnonzero(np.diff(k) == 0)
+    corner = np.isclose(np.mod(k, prod.l), 0.0) & (k > 0) & (k < prod.k_max)
+    stops = []
+    if still.size:
+        bad = still[~corner[still]] if thr.corner_stops else still
+        if bad.size:
+            violations.append("the tool turns without feed at k " + ", ".join(f"{x:g}" for x in np.unique(k[bad])[:5])
+                              + ("" if thr.corner_stops else " (stops at corners are not allowed)"))
+        steps = np.abs(np.diff(psi_deg))[still]
+        if np.any(steps > MAX_TURN_STEP_DEG + 1e-9):
+            violations.append(f"a turn at a stop jumps {steps.max():.1f} deg at once; list it in steps of at most "
+                              f"{MAX_TURN_STEP_DEG:g} deg")
+        for kk in np.unique(k[still]):
+            idx = np.flatnonzero(k == kk)
+            stops.append((float(kk), float(np.degrees(da[idx[0]])), float(np.degrees(da[idx[-1]]))))
     q, wind = unwrap_joints(space, s.q)
     violations += wind
     both = np.isfinite(q[:-1]).all(axis=1) & np.isfinite(q[1:]).all(axis=1)
@@ -99,6 +119,7 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
         v = task.resource.robot.kinematics.velocity * thr.joint_speed_fraction
         with np.errstate(divide="ignore", invalid="ignore"):
             need = np.abs(np.diff(q, axis=0)) / dt[:, None]
+        need[np.diff(k) == 0] = 0.0  # a stop takes the time it needs
         fast = both & np.any(need > v + 1e-9, axis=1)
         for a, b in _ranges(k[:-1], fast):
             i0, i1 = int(np.searchsorted(k, a)), int(np.searchsorted(k, b))
@@ -117,4 +138,30 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
     # nominal TCP frames of the task (Eq. 7) in the base frame; where the robot reaches them, FK(q) equals them
     tcp = task.resource.world_in_base @ tcp_frames(task, k, da)
     return EvaluatedPath(k, da, psi_deg, cost_mm, q, tcp, s.force_base_n, s.deviation_m, validity,
-                         *figures, tuple(violations))
+                         *figures, tuple(violations), tuple(stops))
+
+
+def baseline_samples(space: RmpSpace, k: np.ndarray, turn_step_deg: float = 1.0):
+    """The seed's motion without optimisation: delta-alpha = 0 (the product convention) at every k.
+
+    At each corner the product frame turns; with stops allowed the tool stops there and turns about its
+    axis by the corner angle (listed every ``turn_step_deg``), else delta-alpha simply stays 0.
+    Returns (k, dalpha) sample arrays.
+    """
+    k = np.asarray(k, dtype=float)
+    if not space.thresholds.corner_stops:
+        return k, np.zeros_like(k)
+    prod = space.task.product
+    ks, das = [], []
+    angles = space.corner_angles
+    for kk in k:
+        ks.append(kk)
+        das.append(0.0)
+        m = kk / prod.l
+        if 0 < kk < prod.k_max and abs(m - round(m)) < 1e-12:
+            phi = angles[int(round(m)) - 1]
+            n = int(np.ceil(abs(np.degrees(phi)) / turn_step_deg))
+            for t in np.linspace(0.0, phi, n + 1)[1:]:
+                ks.append(kk)
+                das.append(float(t))
+    return np.array(ks), np.array(das)

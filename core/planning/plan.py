@@ -11,7 +11,7 @@ from ..task import MillingTask
 from .dp import plan_dp
 from .grid import RmpGrid, evaluate_grid
 from .objectives import DEFAULT_EPSILON, check_objective
-from .path import EvaluatedPath, evaluate_path
+from .path import EvaluatedPath, baseline_samples, evaluate_path
 from .rmp import RmpSpace, ValidityThresholds
 
 __all__ = ["PLANNERS", "PlanOptions", "Plan", "plan_task", "improvement_pct"]
@@ -90,19 +90,19 @@ def plan_task(task: MillingTask, configuration: int, options: PlanOptions = Plan
 
     t1 = time.perf_counter()
     if options.planner == "dp":
-        cols = plan_dp(grid, options.objective, options.epsilon).columns
-        dalpha = grid.dalpha[cols]
+        r = plan_dp(grid, options.objective, options.epsilon)
+        k, dalpha = grid.k[r.rows], grid.dalpha[r.columns]
     else:
         from .trrt import plan_trrt
 
-        dalpha = plan_trrt(grid, options.epsilon, options.seed, options.time_limit_s).dalpha_on_grid
+        k, dalpha = grid.k, plan_trrt(grid, options.epsilon, options.seed, options.time_limit_s).dalpha_on_grid
     planning = time.perf_counter() - t1
     timings["planning"] = planning
     report("planning", 1.0)
 
     t2 = time.perf_counter()
-    path = evaluate_path(space, grid.k, dalpha, options.epsilon)
-    baseline = evaluate_path(space, grid.k, np.zeros_like(grid.k), options.epsilon)
+    path = evaluate_path(space, k, dalpha, options.epsilon)
+    baseline = evaluate_path(space, *baseline_samples(space, grid.k), options.epsilon)
     timings["evaluation"] = time.perf_counter() - t2
     report("evaluation", 1.0)
     return Plan(task, configuration, options, path, baseline, planning, timings, grid)

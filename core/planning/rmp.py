@@ -55,7 +55,9 @@ class ValidityThresholds:
 
     ``joint_margin_deg``: distance from every joint limit; ``wrist_deg``: minimum |A5|;
     ``elbow_deg``: minimum |A3 - A3_stretched|; ``shoulder_m``: minimum distance of the wrist centre from
-    the A1 axis; ``joint_speed_fraction``: share of each joint's rated speed a motion may use.
+    the A1 axis; ``joint_speed_fraction``: share of each joint's rated speed a motion may use;
+    ``corner_stops``: whether the tool may stop at a corner (k = m l) and turn about its axis in place, as
+    a KRL LIN without approximation stops there anyway (the turn then passes through valid states only).
     """
 
     joint_margin_deg: float = 1.0
@@ -63,6 +65,7 @@ class ValidityThresholds:
     elbow_deg: float = 5.0
     shoulder_m: float = 0.1
     joint_speed_fraction: float = 1.0
+    corner_stops: bool = True
 
     def __post_init__(self):
         for name in ("joint_margin_deg", "wrist_deg", "elbow_deg", "shoulder_m"):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from stiffmill.core.ik import status_of, within_limits
-from stiffmill.core.planning import evaluate_path, plan_dp
+from stiffmill.core.planning import Validity, evaluate_path, plan_dp
 from stiffmill.core.planning.objectives import max_deviation, mean_deviation, mechanical_work
 
 
@@ -92,3 +92,33 @@ def test_dp_path_is_a_valid_milling_motion(grid, space):
     assert np.all(speed <= task.resource.robot.kinematics.velocity + 1e-9)  # joint speeds
     # the same figures from the state costs of the exact model (not the grid)
     np.testing.assert_allclose(path.cost_mm, grid.cost_mm[np.arange(grid.k.size), r.columns], rtol=1e-12)
+
+
+def test_a_turn_at_a_corner_stop_when_the_way_on_needs_it(grid, space):
+    from dataclasses import replace as dc_replace
+
+    from stiffmill.core.errors import PlanningError
+    from stiffmill.core.planning import RmpSpace, ValidityThresholds
+
+    free = plan_dp(grid, "mean")
+    col = {int(i): int(c) for i, c in zip(free.rows, free.columns)}
+    validity = grid.validity.copy()
+    # before the corner only a narrow lane around the free path; after it only a band 100 deg away from
+    # the heading-keeping continuation: no motion at the feed rate joins them, a turn at the stop does
+    for row in range(95, 100):
+        lane = np.zeros(grid.dalpha.size, dtype=bool)
+        lane[(col[row] + np.arange(-3, 4)) % 360] = True
+        validity[row, ~lane] = Validity.UNREACHABLE
+    band = np.zeros(grid.dalpha.size, dtype=bool)
+    band[(col[101] + 100 + np.arange(-3, 4)) % 360] = True
+    validity[101, ~band] = Validity.UNREACHABLE
+    blocked = dc_replace(grid, validity=validity, cost_mm=np.where(validity == 0, grid.cost_mm, np.nan))
+    r = plan_dp(blocked, "mean")
+    at_corner = r.columns[r.rows == 100]
+    assert len(at_corner) > 10  # the path turns at k = 100, column by column
+    assert np.all(np.abs(np.diff(at_corner) % 360) == 1) or np.all(np.abs(np.diff(at_corner) % 360) == 359)
+    path = evaluate_path(space, grid.k[r.rows], grid.dalpha[r.columns])
+    assert [s[0] for s in path.stops] == [100.0]
+    no_stops = dc_replace(blocked, space=RmpSpace(space.task, space.configuration, ValidityThresholds(corner_stops=False)))
+    with pytest.raises(PlanningError, match="no valid motion reaches k = 101"):
+        plan_dp(no_stops, "mean")

@@ -1,0 +1,258 @@
+"""Write a milling task as a CAEX 3.0 AML project (with its STL, URDF and Listing-1 process file).
+
+The shape is the one :mod:`stiffmill.aml.ppr` reads; importing the export gives the same task. IDs are
+name-based UUIDs, so exporting the same task twice gives the same file.
+"""
+from __future__ import annotations
+
+import uuid
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from stiffmill.core.compliance import COEFFICIENT_NAMES
+from stiffmill.core.frames import rpy_from_matrix
+from stiffmill.core.task import MillingTask
+
+from .caex import CAEX3_NS
+from .process_xml import write_process_xml
+
+__all__ = ["export_aml", "aml_document"]
+
+ROLE_PRODUCT = "AutomationMLBaseRoleClassLib/AutomationMLBaseRole/Product"
+ROLE_PROCESS = "AutomationMLBaseRoleClassLib/AutomationMLBaseRole/Process"
+ROLE_STRUCTURE = "AutomationMLBaseRoleClassLib/AutomationMLBaseRole/Structure/ProcessStructure"
+ROLE_ROBOT = "AutomationMLDMIRoleClassLib/DiscManufacturingEquipment/Robot"
+ROLE_TOOL = "AutomationMLDMIRoleClassLib/DiscManufacturingEquipment/Tool"
+ROLE_EDGE = "StiffmillRoleClassLib/MillingEdge"
+IF_PPR = "AutomationMLInterfaceClassLib/AutomationMLBaseInterface/PPRConnector"
+IF_DATA = "AutomationMLInterfaceClassLib/AutomationMLBaseInterface/ExternalDataConnector/ExternalDataReference"
+NS = f"{{{CAEX3_NS}}}"
+XSI = "http://www.w3.org/2001/XMLSchema-instance"
+
+
+def _num(x: float) -> str:
+    x = float(x)
+    return str(int(x)) if x.is_integer() and abs(x) < 1e15 else repr(x)
+
+
+class _Writer:
+    def __init__(self, seed: str):
+        self.seed = seed
+
+    def id(self, *names) -> str:
+        return str(uuid.uuid5(uuid.NAMESPACE_URL, "stiffmill:" + self.seed + "/" + "/".join(names)))
+
+    @staticmethod
+    def sub(parent, tag, **attrs):
+        from lxml import etree
+
+        return etree.SubElement(parent, NS + tag, {k: v for k, v in attrs.items() if v is not None})
+
+    def attr(self, parent, name, value=None, unit=None, dtype="xs:double", lo=None, hi=None):
+        a = self.sub(parent, "Attribute", Name=name, Unit=unit, AttributeDataType=dtype if value is not None else None)
+        if value is not None:
+            self.sub(a, "Value").text = _num(value) if dtype == "xs:double" else str(value)
+        if lo is not None or hi is not None:
+            o = self.sub(self.sub(a, "Constraint", Name="Range"), "OrdinalScaledType")
+            self.sub(o, "RequiredMaxValue").text = _num(hi)
+            self.sub(o, "RequiredMinValue").text = _num(lo)
+        return a
+
+    def vec(self, parent, name, v, unit=None, keys=("x", "y", "z")):
+        a = self.attr(parent, name, unit=unit)
+        for k, x in zip(keys, v):
+            self.attr(a, k, x)
+        return a
+
+    def frame(self, parent, name, t):
+        a = self.attr(parent, name)
+        for k, x in zip(("x", "y", "z"), np.asarray(t)[:3, 3] * 1e3):
+            self.attr(a, k, x, "mm")
+        for k, x in zip(("rx", "ry", "rz"), np.degrees(rpy_from_matrix(np.asarray(t)[:3, :3]))):
+            self.attr(a, k, x, "deg")
+        return a
+
+    def interface(self, parent, owner_path, name, cls, **attrs):
+        i = self.sub(parent, "ExternalInterface", Name=name, ID=self.id(owner_path, name), RefBaseClassPath=cls)
+        for k, v in attrs.items():
+            self.attr(i, k, v, dtype="xs:anyURI" if k == "refURI" else "xs:string")
+        return i
+
+
+def _libraries(w: _Writer, root) -> None:
+    ic = w.sub(root, "InterfaceClassLib", Name="AutomationMLInterfaceClassLib")
+    w.sub(ic, "Version").text = "2.10.0"
+    base = w.sub(ic, "InterfaceClass", Name="AutomationMLBaseInterface")
+    w.sub(base, "InterfaceClass", Name="PPRConnector", RefBaseClassPath="AutomationMLBaseInterface")
+    edc = w.sub(base, "InterfaceClass", Name="ExternalDataConnector", RefBaseClassPath="AutomationMLBaseInterface")
+    w.attr(edc, "refURI", dtype="xs:anyURI").attrib["AttributeDataType"] = "xs:anyURI"
+    edr = w.sub(edc, "InterfaceClass", Name="ExternalDataReference", RefBaseClassPath="ExternalDataConnector")
+    w.attr(edr, "MIMEType").attrib["AttributeDataType"] = "xs:string"
+
+    rc = w.sub(root, "RoleClassLib", Name="AutomationMLBaseRoleClassLib")
+    w.sub(rc, "Version").text = "2.10.0"
+    role = w.sub(rc, "RoleClass", Name="AutomationMLBaseRole")
+    for n in ("Resource", "Product", "Process"):
+        w.sub(role, "RoleClass", Name=n, RefBaseClassPath="AutomationMLBaseRole")
+    st = w.sub(role, "RoleClass", Name="Structure", RefBaseClassPath="AutomationMLBaseRole")
+    for n in ("ProductStructure", "ProcessStructure", "ResourceStructure"):
+        w.sub(st, "RoleClass", Name=n, RefBaseClassPath="Structure")
+    dmi = w.sub(root, "RoleClassLib", Name="AutomationMLDMIRoleClassLib")
+    w.sub(dmi, "Version").text = "2.10.0"
+    dme = w.sub(dmi, "RoleClass", Name="DiscManufacturingEquipment",
+                RefBaseClassPath="AutomationMLBaseRoleClassLib/AutomationMLBaseRole/Resource")
+    for n in ("Robot", "Tool"):
+        w.sub(dme, "RoleClass", Name=n, RefBaseClassPath="DiscManufacturingEquipment")
+    sm = w.sub(root, "RoleClassLib", Name="StiffmillRoleClassLib")
+    w.sub(sm, "Description").text = "Roles of stiffmill projects (robotic milling with stiffness optimisation)"
+    w.sub(sm, "Version").text = "1.0.0"
+    edge = w.sub(sm, "RoleClass", Name="MillingEdge", RefBaseClassPath=ROLE_PRODUCT)
+    w.sub(edge, "Description").text = ("A straight milling path on a product: StartPoint, EndPoint, ToolDirection, "
+                                       "optional FeedDirection and Sequence (seed Section 4.1)")
+
+
+def aml_document(task: MillingTask, configuration: int, file_name: str, files: dict[str, str]) -> bytes:
+    """The CAEX 3.0 document; ``files`` maps 'geometry', 'process', 'urdf' to the file names it refers to."""
+    from lxml import etree
+
+    w = _Writer(file_name)
+    root = etree.Element(NS + "CAEXFile", nsmap={None: CAEX3_NS, "xsi": XSI}, SchemaVersion="3.0", FileName=file_name)
+    root.set(f"{{{XSI}}}schemaLocation", f"{CAEX3_NS} CAEX_ClassModel_V.3.0.xsd")
+    w.sub(root, "SuperiorStandardVersion").text = "AutomationML 2.10"
+    w.sub(root, "SourceDocumentInformation", OriginName="stiffmill", OriginID="stiffmill", OriginVersion="0.1.0",
+          LastWritingDateTime=datetime(2026, 1, 1, tzinfo=timezone.utc).isoformat(), OriginVendor="stiffmill",
+          OriginProjectTitle=task.name or file_name)
+    ih = w.sub(root, "InstanceHierarchy", Name="MillingCell")
+    cell = w.sub(ih, "InternalElement", Name="MillingTask", ID=w.id("MillingTask"))
+    w.sub(cell, "Description").text = task.name or "milling task"
+
+    # product
+    prod = task.product
+    wp = w.sub(cell, "InternalElement", Name="Workpiece", ID=w.id("Workpiece"))
+    w.attr(wp, "Material", task.process.material.name, dtype="xs:string")
+    w.attr(wp, "EdgeNormalisation", prod.l)
+    if "geometry" in files:
+        w.attr(wp, "GeometryUnit", "mm", dtype="xs:string")
+        w.interface(wp, "Workpiece", "Geometry", IF_DATA, refURI=files["geometry"], MIMEType="model/stl")
+    w.interface(wp, "Workpiece", "ProcessConnector", IF_PPR)
+    for i, e in enumerate(prod.edges):
+        name = e.name or f"Edge{i + 1}"
+        x = w.sub(wp, "InternalElement", Name=name, ID=w.id("Workpiece", name, str(i)))
+        w.attr(x, "Sequence", i + 1)
+        w.vec(x, "StartPoint", e.start * 1e3, "mm")
+        w.vec(x, "EndPoint", e.end * 1e3, "mm")
+        w.vec(x, "FeedDirection", e.feed_dir)
+        w.vec(x, "ToolDirection", e.tool_dir)
+        w.sub(x, "RoleRequirements", RefBaseRoleClassPath=ROLE_EDGE)
+    w.sub(wp, "RoleRequirements", RefBaseRoleClassPath=ROLE_PRODUCT)
+
+    # process
+    proc = task.process
+    c = proc.cutting
+    pe = w.sub(cell, "InternalElement", Name="Milling", ID=w.id("Milling"))
+    if "process" not in files:
+        w.attr(pe, "SpindleSpeed", c.spindle_speed_rpm, "1/min")
+        w.attr(pe, "FeedRate", c.feed_rate_m_s * 6e4, "mm/min")
+        w.attr(pe, "DepthOfCut", c.depth_of_cut_m * 1e3, "mm")
+        w.attr(pe, "NrToolTeeth", c.teeth)
+    w.attr(pe, "ToolDiameter", c.tool_diameter_m * 1e3, "mm")
+    if c.width_of_cut_m != c.tool_diameter_m:
+        w.attr(pe, "WidthOfCut", c.width_of_cut_m * 1e3, "mm")
+    w.vec(pe, "ForceDirection", proc.force_direction)
+    w.attr(pe, "TeethEngaged", proc.teeth_engaged, dtype="xs:string")
+    if "process" not in files:
+        pfc = w.attr(pe, "ProcessFrameConstraints")
+        for axis in ("x", "y", "z", "A", "B", "C"):
+            fc = getattr(proc.frame_constraints, axis)
+            ang = axis in "ABC"
+            conv = np.degrees if ang else (lambda v: v * 1e3)
+            a = w.attr(pfc, f"{axis.upper()}_FrameConstraint", unit="deg" if ang else "mm",
+                       lo=None if fc.minimum is None else conv(fc.minimum), hi=None if fc.maximum is None else conv(fc.maximum))
+            w.attr(a, "Type", fc.kind, dtype="xs:string")
+            w.attr(a, "Value", conv(fc.value), "deg" if ang else "mm")
+    else:
+        w.interface(pe, "Milling", "ProcessDescription", IF_DATA, refURI=files["process"], MIMEType="application/xml")
+    w.interface(pe, "Milling", "ProductConnector", IF_PPR)
+    w.interface(pe, "Milling", "ResourceConnector", IF_PPR)
+    w.sub(pe, "RoleRequirements", RefBaseRoleClassPath=ROLE_PROCESS)
+
+    # resource
+    res = task.resource
+    rob = res.robot
+    re_ = w.sub(cell, "InternalElement", Name=rob.name, ID=w.id("Robot"))
+    w.frame(re_, "BaseFrame", res.base_in_world)
+    w.attr(re_, "Configuration", configuration)
+    w.attr(re_, "FlangeLink", "tool0", dtype="xs:string")
+    o = w.attr(re_, "OPW")
+    for n in ("a1", "a2", "b", "c1", "c2", "c3", "c4"):
+        w.attr(o, n, getattr(rob.opw, n) * 1e3, "mm")
+    w.vec(o, "Offsets", np.degrees(rob.opw.offsets), "deg", keys=tuple(f"A{i}" for i in range(1, 7)))
+    w.vec(o, "Signs", rob.opw.signs, keys=tuple(f"A{i}" for i in range(1, 7)))
+    mt = w.attr(re_, "MassTable")
+    for j, jn in enumerate(rob.kinematics.joint_names):
+        ln = w.attr(mt, jn)
+        w.attr(ln, "Mass", rob.masses.masses_kg[j], "kg")
+        w.vec(ln, "CenterOfMass", rob.masses.com_m[j] * 1e3, "mm")  # in the joint (URDF link) frame
+    comp = res.compliance
+    ca = w.attr(re_, "JointCompliance")
+    w.attr(ca, "TorqueUnit", comp.torque_unit, dtype="xs:string")
+    for j in range(6):
+        ax = w.attr(ca, f"A{j + 1}")
+        for n, v in zip(COEFFICIENT_NAMES, comp.coefficients[j]):
+            w.attr(ax, n, v)
+        w.attr(ax, "S_min", comp.s_min[j])
+        w.attr(ax, "S_max", comp.s_max[j])
+    w.interface(re_, "Robot", "Kinematics", IF_DATA, refURI=files["urdf"], MIMEType="application/xml")
+    w.interface(re_, "Robot", "ProcessConnector", IF_PPR)
+    tool = res.tool
+    te = w.sub(re_, "InternalElement", Name=tool.name, ID=w.id("Robot", "Tool"))
+    w.frame(te, "FlangeToTCP", tool.flange_to_tcp)
+    w.attr(te, "Mass", tool.mass_kg, "kg")
+    w.vec(te, "CenterOfMass", tool.com_m * 1e3, "mm")
+    w.sub(te, "RoleRequirements", RefBaseRoleClassPath=ROLE_TOOL)
+    w.sub(re_, "RoleRequirements", RefBaseRoleClassPath=ROLE_ROBOT)
+
+    w.sub(cell, "InternalLink", Name="WorkpieceToMilling", RefPartnerSideA=w.id("Workpiece", "ProcessConnector"),
+          RefPartnerSideB=w.id("Milling", "ProductConnector"))
+    w.sub(cell, "InternalLink", Name="MillingToRobot", RefPartnerSideA=w.id("Milling", "ResourceConnector"),
+          RefPartnerSideB=w.id("Robot", "ProcessConnector"))
+    w.sub(cell, "RoleRequirements", RefBaseRoleClassPath=ROLE_STRUCTURE)
+    _libraries(w, root)
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def export_aml(task: MillingTask, configuration: int, out_dir: str | Path, name: str = "project",
+               process_file: bool = True) -> Path:
+    """Write ``<name>.aml`` with its STL (if the product has a workpiece), URDF and process XML, all or nothing."""
+    from stiffmill.adapters.outputs import write_outputs
+    from stiffmill.adapters.stl import write_stl
+    from stiffmill.adapters.urdf import kinematics_to_urdf
+
+    rob = task.resource.robot
+    urdf_name = f"{name}_robot.urdf"
+    files: dict[str, str | bytes] = {urdf_name: kinematics_to_urdf(rob.kinematics, rob.name)}
+    refs = {"urdf": urdf_name}
+    if task.product.workpiece is not None:
+        wpc = task.product.workpiece
+        files[f"{name}_workpiece.stl"] = write_stl(wpc.vertices * 1e3, wpc.triangles, wpc.name)
+        refs["geometry"] = f"{name}_workpiece.stl"
+    if process_file:
+        c = task.process.cutting
+        fc = task.process.frame_constraints
+        params = {"SpindleSpeed": (c.spindle_speed_rpm, "1/min"), "FeedRate": (c.feed_rate_m_s * 6e4, "mm/min"),
+                  "DeepCut": (c.depth_of_cut_m * 1e3, "mm"), "NrToolTeeth": (c.teeth, None)}
+        cons = {}
+        for axis in ("x", "y", "z", "A", "B", "C"):
+            f = getattr(fc, axis)
+            ang = axis in "ABC"
+            conv = np.degrees if ang else (lambda v: v * 1e3)
+            cons[axis.upper()] = (f.kind, conv(f.value), None if f.minimum is None else conv(f.minimum),
+                                  None if f.maximum is None else conv(f.maximum), "degree" if ang else "mm")
+        files[f"{name}_process.xml"] = write_process_xml("Milling", params, cons)
+        refs["process"] = f"{name}_process.xml"
+    aml_name = f"{name}.aml"
+    files[aml_name] = aml_document(task, configuration, aml_name, refs)
+    write_outputs(files, out_dir)
+    return Path(out_dir) / aml_name

@@ -1,0 +1,448 @@
+"""A milling task from the PPR structure of an AML project.
+
+stiffmill reads (and :mod:`stiffmill.aml.export` writes) this shape, CAEX 2.15 or 3.0:
+
+* **Product**: an InternalElement with the role ``AutomationMLBaseRoleClassLib/AutomationMLBaseRole/Product``
+  -- the workpiece -- with ``Material`` and ``EdgeNormalisation`` (the paper's l, default 100), its geometry
+  as an ``ExternalDataReference`` (``MIMEType`` ``model/stl``; ``application/sla`` or a ``.stl`` refURI
+  also do) and, below it, the milling edges: InternalElements with the role ``StiffmillRoleClassLib/MillingEdge``
+  (derived from Product) carrying ``StartPoint``, ``EndPoint`` (x, y, z; length unit), ``ToolDirection``,
+  optionally ``FeedDirection`` (x, y, z) and ``Sequence`` (the user's order; document order otherwise).
+* **Process**: an InternalElement with the role ``.../Process`` carrying ``SpindleSpeed``, ``FeedRate``,
+  ``DepthOfCut``, ``NrToolTeeth``, ``ToolDiameter``, optionally ``WidthOfCut``, ``ForceDirection``,
+  ``TeethEngaged`` and ``ProcessFrameConstraints`` (``X_FrameConstraint`` .. ``C_FrameConstraint``, each with
+  ``Type`` Fixed/Range, ``Value`` and a Constraint with RequiredMin/MaxValue) -- or an ``ExternalDataReference``
+  to the seed's Listing-1 XML (``MIMEType`` ``application/xml``), whose values the attributes complete.
+* **Resource**: an InternalElement with the role ``.../Resource`` (or DMI ``Robot``) with the robot's URDF as an
+  ``ExternalDataReference`` (a ``.urdf`` refURI), ``BaseFrame``, ``Configuration`` (KUKA Status), ``FlangeLink``,
+  ``OPW``, ``MassTable`` (per URDF joint: ``Mass``, ``CenterOfMass``, ``Frame``) and ``JointCompliance``
+  (``TorqueUnit``; per axis ``A1`` .. ``A6``: ``S_a`` .. ``S_h``, ``S_min``, ``S_max``); its tool a child
+  InternalElement with the role ``Tool`` (or any child with ``FlangeToTCP``): ``FlangeToTCP``, ``Mass``,
+  ``CenterOfMass``.
+* **Links**: PPRConnector ExternalInterfaces joined by InternalLinks relate product - process - resource.
+
+Frames (``BaseFrame``, ``FlangeToTCP``, the mass table's frames) are x, y, z and rx, ry, rz with
+R = Rz(rz) Ry(ry) Rx(rx) (URDF roll-pitch-yaw). Every refURI is resolved relative to the AML file and may not
+leave its folder. Problems are collected and raised together, naming file, line and element path.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from urllib.parse import unquote, urlparse
+
+import numpy as np
+
+from stiffmill.core.compliance import COEFFICIENT_NAMES, JointCompliance
+from stiffmill.core.errors import InputError
+from stiffmill.core.force import CuttingParameters, material
+from stiffmill.core.frames import rpy_matrix, transform
+from stiffmill.core.process import AXES, FrameConstraint, ProcessFrameConstraints, ProcessModel
+from stiffmill.core.product import Edge, ProductModel, Workpiece
+from stiffmill.core.resource import Resource
+from stiffmill.core.robot import LinkMasses, OpwParameters, Robot, Tool, kinematics_from_urdf
+from stiffmill.core.task import MillingTask
+
+from .caex import MAX_BYTES, Attr, CaexDocument, Element, Interface, parse_caex
+from .errors import AmlError, Problem
+from .process_xml import read_process_xml
+from .units import to_si
+
+__all__ = ["ImportedTask", "import_aml", "milling_tasks", "resolve_ref", "ppr_links"]
+
+MILLING_EDGE_ROLE = "MillingEdge"
+PROCESS_ATTRS = {  # AML attribute -> (field, quantity)
+    "SpindleSpeed": ("spindle_speed_rpm", "rotational speed"),
+    "FeedRate": ("feed_rate_m_s", "speed"),
+    "DepthOfCut": ("depth_of_cut_m", "length"),
+    "NrToolTeeth": ("teeth", "none"),
+    "ToolDiameter": ("tool_diameter_m", "length"),
+    "WidthOfCut": ("width_of_cut_m", "length"),
+}
+
+
+@dataclass(frozen=True)
+class ImportedTask:
+    """A task read from AML, with the configuration it asks for and the files it referenced."""
+
+    task: MillingTask
+    configuration: int
+    source: str
+    files: dict = field(default_factory=dict)
+    warnings: tuple = ()
+
+
+def resolve_ref(doc: CaexDocument, uri: str | None, where: str, line: int | None) -> Path:
+    """The file a refURI names, relative to the AML file's folder and inside it (else :class:`AmlError`)."""
+    base = Path(doc.file).resolve().parent
+    raw = (uri or "").strip().strip('"').strip("'")
+    if not raw:
+        raise AmlError(Problem(doc.file, line, where, "refURI is empty"))
+    parsed = urlparse(raw)
+    if parsed.scheme and len(parsed.scheme) > 1 and parsed.scheme != "file":
+        raise AmlError(Problem(doc.file, line, where, f"refURI {raw!r} is not a local file; remote data is not fetched"))
+    path_text = unquote(parsed.path if parsed.scheme == "file" else raw.split("#", 1)[0]).replace("\\", "/")
+    target = Path(path_text)
+    target = (target if target.is_absolute() else base / target).resolve()
+    if not target.is_relative_to(base):
+        raise AmlError(Problem(doc.file, line, where, f"refURI {raw!r} points outside the project folder {base}"))
+    return target
+
+
+def ppr_links(doc: CaexDocument) -> dict[int, set[int]]:
+    """Which elements PPRConnector links join (by ``id()`` of the Element): an adjacency map."""
+    adj: dict[int, set[int]] = {}
+    for _, a, b in doc.links():
+        if a is None or b is None:
+            continue
+        if not (doc.interface_is(a, "PPRConnector") or doc.interface_is(b, "PPRConnector")):
+            continue
+        adj.setdefault(id(a.owner), set()).add(id(b.owner))
+        adj.setdefault(id(b.owner), set()).add(id(a.owner))
+    return adj
+
+
+def _has_milling_process(doc: CaexDocument, e: Element) -> bool:
+    return doc.has_role(e, "Process") and (e.attr("SpindleSpeed") is not None or
+                                          any(_is_data_ref(doc, i, (".xml",), ("xml",)) for i in e.interfaces))
+
+
+def _is_data_ref(doc: CaexDocument, i: Interface, suffixes, mimes) -> bool:
+    if not (doc.interface_is(i, "ExternalDataConnector") or i.attr("refURI") is not None):
+        return False
+    uri = (i.attr("refURI").text if i.attr("refURI") is not None else "") or ""
+    mime = ((i.attr("MIMEType").text if i.attr("MIMEType") is not None else "") or "").lower()
+    path = uri.strip().strip('"').split("#", 1)[0].lower()
+    return any(path.endswith(s) for s in suffixes) or any(m in mime for m in mimes)
+
+
+def milling_tasks(doc: CaexDocument) -> list[tuple[Element, Element | None, Element | None]]:
+    """(process, product, resource) triples: milling processes with the product and resource linked to them."""
+    adj = ppr_links(doc)
+    by_key = {id(e): e for e in doc.elements()}
+    out = []
+    for e in doc.elements():
+        if not _has_milling_process(doc, e):
+            continue
+        linked = [by_key[k] for k in adj.get(id(e), ())]
+        product = next((x for x in linked if doc.has_role(x, "Product") and not doc.has_role(x, MILLING_EDGE_ROLE)), None)
+        resource = next((x for x in linked if doc.has_role(x, "Robot") or doc.has_role(x, "Resource")), None)
+        out.append((e, product, resource))
+    return out
+
+
+class _Reader:
+    """Reads typed values from CAEX records, collecting every problem instead of stopping at the first."""
+
+    def __init__(self, doc: CaexDocument):
+        self.doc = doc
+        self.problems: list[Problem] = []
+
+    def fail(self, obj, message: str):
+        self.problems.append(Problem(self.doc.file, getattr(obj, "line", None), getattr(obj, "path", ""), message))
+
+    @staticmethod
+    def _attrs(owner) -> list[Attr]:
+        return owner.attrs if isinstance(owner, (Element, Interface)) else owner.children
+
+    def attr(self, owner, name: str, required: bool = True) -> Attr | None:
+        a = next((x for x in self._attrs(owner) if x.name == name), None)
+        if a is None and required:
+            self.fail(owner, f"attribute {name!r} is missing")
+        return a
+
+    def text(self, owner, name: str, required: bool = True, default: str | None = None) -> str | None:
+        a = self.attr(owner, name, required)
+        if a is None:
+            return default
+        if a.text is None or not a.text.strip():
+            if required:
+                self.fail(a, "has no value")
+            return default
+        return a.text.strip()
+
+    def number(self, owner, name: str, quantity: str, required: bool = True, default=None, unit: str | None = None):
+        a = self.attr(owner, name, required)
+        if a is None:
+            return default
+        return self.value_of(a, quantity, unit)
+
+    def value_of(self, a: Attr, quantity: str, unit: str | None = None):
+        raw = a.text
+        try:
+            x = float(raw)
+        except (TypeError, ValueError):
+            self.fail(a, f"value {raw!r} is not a number")
+            return None
+        if not np.isfinite(x):
+            self.fail(a, f"value {raw!r} is not finite")
+            return None
+        try:
+            return to_si(x, a.unit if a.unit is not None else unit, quantity)
+        except ValueError as exc:
+            self.fail(a, str(exc))
+            return None
+
+    def vector(self, owner, name: str, quantity: str, keys=("x", "y", "z"), required: bool = True):
+        a = self.attr(owner, name, required)
+        if a is None:
+            return None
+        out = []
+        for k in keys:
+            c = a.get(k)
+            if c is None:
+                self.fail(a, f"component {k!r} is missing")
+                return None
+            out.append(self.value_of(c, quantity, a.unit))
+        return None if any(v is None for v in out) else out
+
+    def frame(self, owner, name: str, required: bool = True):
+        a = self.attr(owner, name, required)
+        if a is None:
+            return None
+        xyz = self.vector(owner, name, "length")
+        rpy = self.vector(owner, name, "angle", ("rx", "ry", "rz"))
+        if xyz is None or rpy is None:
+            return None
+        return transform(rpy_matrix(*rpy), xyz)
+
+    def data_ref(self, e: Element, suffixes, mimes, what: str, required: bool = True) -> Path | None:
+        refs = [i for i in e.interfaces if _is_data_ref(self.doc, i, suffixes, mimes)]
+        if not refs:
+            if required:
+                self.fail(e, f"has no ExternalDataReference to its {what}")
+            return None
+        i = refs[0]
+        try:
+            path = resolve_ref(self.doc, i.attr("refURI").text if i.attr("refURI") else None, i.path, i.line)
+        except AmlError as exc:
+            self.problems += exc.problems
+            return None
+        if not path.is_file():
+            self.fail(i, f"refURI names {path}, which does not exist")
+            return None
+        if path.stat().st_size > MAX_BYTES:
+            self.fail(i, f"{path} is over the {MAX_BYTES} byte limit")
+            return None
+        return path
+
+    def core(self, obj, build):
+        """Run a core constructor; its InputError becomes a problem at ``obj``."""
+        try:
+            return build()
+        except InputError as exc:
+            self.fail(obj, str(exc))
+            return None
+
+
+def _product(r: _Reader, e: Element, files: dict):
+    doc = r.doc
+    edges_el = [x for x in e.walk() if x is not e and doc.has_role(x, MILLING_EDGE_ROLE)]
+    if not edges_el:
+        r.fail(e, f"has no milling edges (InternalElements with the role StiffmillRoleClassLib/{MILLING_EDGE_ROLE})")
+        return None, None
+    seq = [r.number(x, "Sequence", "none", required=False) for x in edges_el]
+    if all(s is not None for s in seq):
+        if len(set(seq)) != len(seq):
+            r.fail(e, f"milling edges share a Sequence number: {sorted(seq)}")
+        edges_el = [x for _, x in sorted(zip(seq, edges_el), key=lambda t: t[0])]
+    edges = []
+    for x in edges_el:
+        start = r.vector(x, "StartPoint", "length")
+        end = r.vector(x, "EndPoint", "length")
+        tool = r.vector(x, "ToolDirection", "none")
+        feed = r.vector(x, "FeedDirection", "none", required=False)
+        if None in (start, end, tool):
+            continue
+        edge = r.core(x, lambda: Edge(np.array(start), np.array(end), np.array(tool),
+                                      None if feed is None else np.array(feed), name=x.name))
+        if edge is not None:
+            edges.append(edge)
+    l_norm = r.number(e, "EdgeNormalisation", "none", required=False, default=100.0)
+    workpiece = None
+    stl = r.data_ref(e, (".stl",), ("stl", "sla"), "geometry (STL)", required=False)
+    if stl is not None:
+        from stiffmill.adapters.stl import read_stl
+
+        files["geometry"] = stl
+        try:
+            v, t = read_stl(stl.read_bytes(), str(stl))
+            unit = r.text(e, "GeometryUnit", required=False, default="mm")
+            workpiece = Workpiece(e.name, np.asarray(v) * to_si(1.0, unit, "length"), t)
+        except (InputError, ValueError) as exc:
+            r.fail(e, f"geometry {stl.name}: {exc}")
+    mat = r.text(e, "Material", required=False)
+    if len(edges) != len(edges_el) or l_norm is None:
+        return None, mat
+    return r.core(e, lambda: ProductModel(tuple(edges), l_norm, workpiece)), mat
+
+
+def _constraints_from_attrs(r: _Reader, owner, base: dict) -> dict:
+    pfc = r.attr(owner, "ProcessFrameConstraints", required=False)
+    if pfc is None:
+        return base
+    out = dict(base)
+    for letter, axis in (("X", "x"), ("Y", "y"), ("Z", "z"), ("A", "A"), ("B", "B"), ("C", "C")):
+        c = pfc.get(f"{letter}_FrameConstraint")
+        if c is None:
+            continue
+        quantity = "angle" if letter in "ABC" else "length"
+        kind = r.text(c, "Type", required=False, default="Fixed")
+        value = r.number(c, "Value", quantity, required=False, default=0.0, unit=c.unit)
+        lo = hi = None
+        if c.minimum is not None or c.maximum is not None:
+            lo = r.value_of(Attr("min", c.unit, None, c.minimum, None, [], None, None, c.line, c.path), quantity)
+            hi = r.value_of(Attr("max", c.unit, None, c.maximum, None, [], None, None, c.line, c.path), quantity)
+        out[axis] = (kind, value, lo, hi, c.line)
+    return out
+
+
+def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict):
+    values, constraints = {}, {}
+    xml = r.data_ref(e, (".xml",), ("xml",), "process description", required=False)
+    if xml is not None:
+        files["process"] = xml
+        try:
+            desc = read_process_xml(xml)
+            values.update(desc.parameters)
+            constraints.update(desc.constraints)
+        except AmlError as exc:
+            r.problems += exc.problems
+    for name, (fld, quantity) in PROCESS_ATTRS.items():
+        v = r.number(e, name, quantity, required=False)
+        if v is None:
+            continue
+        if fld in values and not np.isclose(values[fld], v, rtol=1e-9, atol=0):
+            r.fail(e.attr(name), f"= {v:g} (SI) contradicts {values[fld]:g} in the process description {xml}")
+        values[fld] = v
+    for fld in ("spindle_speed_rpm", "feed_rate_m_s", "depth_of_cut_m", "teeth", "tool_diameter_m"):
+        if fld not in values:
+            name = next(k for k, (f, _) in PROCESS_ATTRS.items() if f == fld)
+            r.fail(e, f"attribute {name!r} is missing (and no process description gives it)")
+    constraints = _constraints_from_attrs(r, e, constraints)
+    mat_name = r.text(e, "Material", required=False) or mat_from_product
+    if mat_name is None:
+        r.fail(e, "no Material is given (on the product or the process)")
+    force_dir = r.vector(e, "ForceDirection", "none", required=False) or [-1.0, 0.0, 0.0]
+    teeth_engaged = r.text(e, "TeethEngaged", required=False, default="paper")
+    if r.problems:
+        return None
+    fcs = {}
+    for axis in AXES:
+        if axis in constraints:
+            kind, value, lo, hi, line = constraints[axis]
+            fc = r.core(e, lambda: FrameConstraint(axis, kind, value, lo, hi))
+            if fc is None:
+                return None
+            fcs[axis] = fc
+    frame = r.core(e, lambda: ProcessFrameConstraints(**fcs))
+    cutting = r.core(e, lambda: CuttingParameters(**values))
+    mat = r.core(e.attr("Material") or e, lambda: material(mat_name))
+    if None in (frame, cutting, mat):
+        return None
+    return r.core(e, lambda: ProcessModel(cutting, mat, frame, tuple(force_dir), teeth_engaged))
+
+
+def _resource(r: _Reader, e: Element, files: dict):
+    doc = r.doc
+    robot_el = next((x for x in e.walk() if _is_robot(doc, x)), None)
+    if robot_el is None:
+        r.fail(e, "has no robot: an element with a URDF ExternalDataReference (.urdf)")
+        return None, None
+    urdf_path = r.data_ref(robot_el, (".urdf",), ("urdf",), "kinematics (URDF)")
+    kin = None
+    if urdf_path is not None:
+        files["urdf"] = urdf_path
+        flange = r.text(robot_el, "FlangeLink", required=False, default="tool0")
+        kin = r.core(robot_el, lambda: kinematics_from_urdf(urdf_path.read_text(encoding="utf-8"), flange))
+    opw_a = r.attr(robot_el, "OPW")
+    opw = None
+    if opw_a is not None:
+        lengths = [r.number(opw_a, n, "length") for n in ("a1", "a2", "b", "c1", "c2", "c3", "c4")]
+        offsets = r.vector(opw_a, "Offsets", "angle", keys=tuple(f"A{i}" for i in range(1, 7)))
+        signs = r.vector(opw_a, "Signs", "none", keys=tuple(f"A{i}" for i in range(1, 7)))
+        if None not in lengths and offsets is not None and signs is not None:
+            opw = r.core(opw_a, lambda: OpwParameters(*lengths, tuple(offsets), tuple(int(s) for s in signs)))
+    masses = None
+    table = r.attr(robot_el, "MassTable")
+    if table is not None and kin is not None:
+        m, com, frames = [], [], []
+        for jn in kin.joint_names:
+            link = table.get(jn)
+            if link is None:
+                r.fail(table, f"has no entry for the URDF joint {jn!r}")
+                continue
+            m.append(r.number(link, "Mass", "mass"))
+            com.append(r.vector(link, "CenterOfMass", "length"))
+            frames.append(r.frame(link, "Frame", required=False) if link.get("Frame") is not None else np.eye(4))
+        if len(m) == 6 and None not in m and all(c is not None for c in com) and all(f is not None for f in frames):
+            masses = r.core(table, lambda: LinkMasses.from_table(np.array(m), np.array(com), np.array(frames)))
+    comp = None
+    ca = r.attr(robot_el, "JointCompliance")
+    if ca is not None:
+        unit = r.text(ca, "TorqueUnit")
+        rows, lo, hi = [], [], []
+        for j in range(1, 7):
+            axis = ca.get(f"A{j}")
+            if axis is None:
+                r.fail(ca, f"has no entry for A{j}")
+                continue
+            rows.append([r.number(axis, n, "none") for n in COEFFICIENT_NAMES])
+            lo.append(r.number(axis, "S_min", "none"))
+            hi.append(r.number(axis, "S_max", "none"))
+        if len(rows) == 6 and all(None not in row for row in rows) and None not in lo + hi and unit:
+            comp = r.core(ca, lambda: JointCompliance(np.array(rows), np.array(lo), np.array(hi), unit))
+    tool_el = next((x for x in robot_el.walk() if x is not robot_el and (doc.has_role(x, "Tool") or x.attr("FlangeToTCP"))), None)
+    tool = None
+    if tool_el is None:
+        r.fail(robot_el, "has no tool: a child element with the role Tool and a FlangeToTCP frame")
+    else:
+        t = r.frame(tool_el, "FlangeToTCP")
+        mass = r.number(tool_el, "Mass", "mass")
+        com = r.vector(tool_el, "CenterOfMass", "length")
+        if t is not None and mass is not None and com is not None:
+            tool = r.core(tool_el, lambda: Tool(tool_el.name, t, mass, np.array(com)))
+    base = r.frame(robot_el, "BaseFrame", required=False) if robot_el.attr("BaseFrame") else np.eye(4)
+    cfg = r.number(robot_el, "Configuration", "none", required=False, default=2.0)
+    if cfg is not None and (cfg != int(cfg) or not 0 <= cfg <= 7):
+        r.fail(robot_el.attr("Configuration"), f"= {cfg:g} is not a KUKA Status 0..7")
+    if any(x is None for x in (kin, opw, masses, comp, tool, base)) or r.problems:
+        return None, None
+    robot = r.core(robot_el, lambda: Robot(robot_el.name, kin, opw, masses))
+    if robot is None:
+        return None, None
+    return r.core(robot_el, lambda: Resource(robot, tool, comp, base)), int(cfg)
+
+
+def _is_robot(doc: CaexDocument, e: Element) -> bool:
+    return any(_is_data_ref(doc, i, (".urdf",), ("urdf",)) for i in e.interfaces)
+
+
+def import_aml(path: str | Path, data: bytes | None = None) -> ImportedTask:
+    """Import the milling task of an AML project: all of it, or an :class:`AmlError` listing what is wrong."""
+    doc = parse_caex(path, data)
+    found = milling_tasks(doc)
+    if not found:
+        n = {k: sum(doc.has_role(e, k) for e in doc.elements()) for k in ("Product", "Process", "Resource")}
+        raise AmlError(Problem(doc.file, None, "", "holds no milling task: no Process element with milling parameters "
+                               f"(SpindleSpeed, or a process description); found {n['Product']} products, "
+                               f"{n['Process']} processes, {n['Resource']} resources"))
+    process_el, product_el, resource_el = found[0]
+    r = _Reader(doc)
+    if len(found) > 1:
+        doc.warnings.append(Problem(doc.file, process_el.line, process_el.path,
+                                    f"{len(found)} milling processes; importing the first"))
+    if product_el is None:
+        r.fail(process_el, "is not linked (PPRConnector) to a product")
+    if resource_el is None:
+        r.fail(process_el, "is not linked (PPRConnector) to a resource")
+    if r.problems:
+        raise AmlError(r.problems)
+    files: dict = {}
+    product, mat = _product(r, product_el, files)
+    process = _process(r, process_el, mat, files) if not r.problems else None
+    resource, cfg = _resource(r, resource_el, files)
+    if r.problems or None in (product, process, resource):
+        raise AmlError(r.problems or [Problem(doc.file, None, "", "the task could not be built")])
+    task = MillingTask(product, process, resource, process_el.name if not product_el else f"{product_el.name}: {process_el.name}")
+    return ImportedTask(task, cfg, doc.file, files, tuple(doc.warnings))

@@ -1,0 +1,109 @@
+"""The seed's process description (Listing 1): ``<Process>`` with ``<Parameter>`` and ``<GeoParameter>``.
+
+Read into plain values (SI) with the source line of each, and written back in the same shape (with honest
+units: the listing prints "mm/min" on DeepCut and NrToolTeeth).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from .caex import read_xml
+from .errors import AmlError, Problem
+from .units import to_si
+
+__all__ = ["ProcessDescription", "read_process_xml", "write_process_xml", "PARAMETERS"]
+
+# Listing-1 parameter -> (our field, quantity)
+PARAMETERS = {
+    "SpindleSpeed": ("spindle_speed_rpm", "rotational speed"),
+    "FeedRate": ("feed_rate_m_s", "speed"),
+    "DeepCut": ("depth_of_cut_m", "length"),
+    "NrToolTeeth": ("teeth", "count"),
+    "ToolDiameter": ("tool_diameter_m", "length"),
+    "WidthOfCut": ("width_of_cut_m", "length"),
+}
+AXES = {"X": "x", "Y": "y", "Z": "z", "A": "A", "B": "B", "C": "C"}
+
+
+@dataclass(frozen=True)
+class ProcessDescription:
+    """Values of a Listing-1 file: parameters (SI) and frame constraints (axis -> kind, value, min, max in SI)."""
+
+    name: str
+    kind: str
+    parameters: dict
+    constraints: dict
+    file: str
+
+
+def read_process_xml(path: Path) -> ProcessDescription:
+    """Read a Listing-1 process file; every problem names the file, line and parameter."""
+    root = read_xml(path, "process descriptions")
+    file = str(path)
+    problems: list[Problem] = []
+    if root.tag != "Process":
+        raise AmlError(Problem(file, root.sourceline, "", f"root element is {root.tag!r}, expected Process (seed Listing 1)"))
+    params = {}
+    for p in root.iter("Parameter"):
+        name = p.get("name", "")
+        where = f"Process/Parameter {name!r}"
+        if name not in PARAMETERS:
+            continue
+        field, quantity = PARAMETERS[name]
+        raw = p.get("default", p.get("value"))
+        try:
+            value = float(raw)
+        except (TypeError, ValueError):
+            problems.append(Problem(file, p.sourceline, where, f"default = {raw!r} is not a number"))
+            continue
+        if quantity == "count":
+            params[field] = value  # a count: its unit (the listing prints one) means nothing
+            continue
+        try:
+            params[field] = to_si(value, p.get("unit"), quantity)
+        except ValueError as exc:
+            problems.append(Problem(file, p.sourceline, where, str(exc)))
+    constraints = {}
+    for g in root.iter("GeoParameter"):
+        name = g.get("name", "")
+        axis = AXES.get(name.split("_", 1)[0])
+        where = f"Process/ProcessFrameConstraints/GeoParameter {name!r}"
+        if axis is None:
+            problems.append(Problem(file, g.sourceline, where, "name must start with X_, Y_, Z_, A_, B_ or C_"))
+            continue
+        quantity = "angle" if axis in "ABC" else "length"
+        try:
+            conv = {k: (None if g.get(k) is None else to_si(float(g.get(k)), g.get("unit"), quantity))
+                    for k in ("value", "min", "max")}
+        except ValueError as exc:
+            problems.append(Problem(file, g.sourceline, where, str(exc)))
+            continue
+        constraints[axis] = (g.get("type", "Fixed"), conv["value"] or 0.0, conv["min"], conv["max"], g.sourceline)
+    if problems:
+        raise AmlError(problems)
+    return ProcessDescription(root.get("name", ""), root.get("type", ""), params, constraints, file)
+
+
+def write_process_xml(name: str, parameters: dict, constraints: dict) -> bytes:
+    """A Listing-1 file. ``parameters``: Listing-1 name -> (value, unit); ``constraints``: axis letter ->
+    (type, value, min, max, unit), values in the unit given."""
+    from lxml import etree
+
+    root = etree.Element("Process", name=name, type="Edge")
+    for pname, (value, unit) in parameters.items():
+        attrs = {"name": pname}
+        if unit:
+            attrs["unit"] = unit
+        attrs["default"] = repr(float(value)) if not float(value).is_integer() else str(int(value))
+        etree.SubElement(root, "Parameter", attrs)
+    pfc = etree.SubElement(root, "ProcessFrameConstraints")
+    for axis, (kind, value, lo, hi, unit) in constraints.items():
+        attrs = {"name": f"{axis}_FrameConstraint", "unit": unit, "type": kind}
+        if lo is not None:
+            attrs["min"] = repr(float(lo))
+        if hi is not None:
+            attrs["max"] = repr(float(hi))
+        attrs["value"] = repr(float(value))
+        etree.SubElement(pfc, "GeoParameter", attrs)
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
