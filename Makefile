@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/stiffmill plan examples/square/task.json --out out/square
+	$(BIN)/stiffmill plan examples/square/square.aml --out out/square
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -63,6 +63,18 @@ def write_outputs(files: dict[str, str | bytes], out_dir: str | Path) -> list[Pa
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def plan_files(plan: Plan, timings: dict | None = None) -> dict[str, str]:
-    """The text outputs of a plan by file name."""
-    return {"plan.json": plan_json(plan, timings), "joints.csv": joints_csv(plan)}
+def plan_files(plan: Plan, name: str = "stiffmill", timings: dict | None = None) -> dict[str, str | bytes]:
+    """All outputs of a plan by file name: plan.json, joints.csv, the KRL program, the two pictures."""
+    import time
+
+    from .krl import krl_program
+    from .plots import costmap_png, deviation_png
+
+    t0 = time.perf_counter()
+    src, dat = krl_program(plan, name)
+    files: dict[str, str | bytes] = {"joints.csv": joints_csv(plan), f"{name}.src": src, f"{name}.dat": dat,
+                                     "costmap.png": costmap_png(plan), "deviation.png": deviation_png(plan)}
+    all_timings = dict(timings or {})
+    all_timings["output"] = round(time.perf_counter() - t0, 6)
+    files["plan.json"] = plan_json(plan, all_timings)
+    return files

@@ -8,6 +8,7 @@ source line and their path of names, for error messages. Class paths are resolve
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -86,6 +87,7 @@ class Element:
     line: int | None
     path: str
     parent: "Element | None" = None
+    description: str | None = None
 
     def attr(self, name: str) -> Attr | None:
         return next((a for a in self.attrs if a.name == name), None)
@@ -220,6 +222,12 @@ def parse_bytes(data: bytes, file: str, what: str):
 
     if len(data) > MAX_BYTES:
         raise AmlError(Problem(file, None, "", f"is {len(data)} bytes, over the {MAX_BYTES} byte limit for {what}"))
+    # refuse a document type declaration before parsing: it carries entity bombs and external entities
+    root_start = re.search(rb"<[A-Za-z_]", data)
+    prolog = data[:root_start.start()] if root_start else data
+    if re.search(rb"<!DOCTYPE", prolog, re.IGNORECASE):
+        raise AmlError(Problem(file, 1, "", f"has a document type declaration (DTD); entities and DTDs are not "
+                                            f"accepted in {what}"))
     parser = etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False, load_dtd=False,
                              dtd_validation=False, remove_pis=True)
     try:
@@ -295,7 +303,8 @@ def parse_caex(path: str | Path, data: bytes | None = None) -> CaexDocument:
         roles = [r.get("RefBaseRoleClassPath") for r in kids(x, "RoleRequirements") if r.get("RefBaseRoleClassPath")]
         roles += [r.get("RefRoleClassPath") for r in kids(x, "SupportedRoleClass") if r.get("RefRoleClassPath")]
         e = Element(name, x.get("ID"), kind, roles, x.get("RefBaseSystemUnitPath"),
-                    [attr(a, here) for a in kids(x, "Attribute")], [], [], [], x.sourceline, here)
+                    [attr(a, here) for a in kids(x, "Attribute")], [], [], [], x.sourceline, here,
+                    description=(text(x, "Description") or "").strip() or None)
         for i in kids(x, "ExternalInterface"):
             iname = i.get("Name", "")
             ipath = f"{here}/ExternalInterface {iname!r}"

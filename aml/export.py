@@ -191,10 +191,15 @@ def aml_document(task: MillingTask, configuration: int, file_name: str, files: d
     w.vec(o, "Offsets", np.degrees(rob.opw.offsets), "deg", keys=tuple(f"A{i}" for i in range(1, 7)))
     w.vec(o, "Signs", rob.opw.signs, keys=tuple(f"A{i}" for i in range(1, 7)))
     mt = w.attr(re_, "MassTable")
+    masses = rob.masses
     for j, jn in enumerate(rob.kinematics.joint_names):
         ln = w.attr(mt, jn)
-        w.attr(ln, "Mass", rob.masses.masses_kg[j], "kg")
-        w.vec(ln, "CenterOfMass", rob.masses.com_m[j] * 1e3, "mm")  # in the joint (URDF link) frame
+        w.attr(ln, "Mass", masses.masses_kg[j], "kg")
+        if masses.table_com_m is not None:  # the table as given, in its frames (e.g. seed Table A1)
+            w.vec(ln, "CenterOfMass", masses.table_com_m[j] * 1e3, "mm")
+            w.frame(ln, "Frame", masses.table_frames[j])
+        else:  # in the joint (URDF link) frame
+            w.vec(ln, "CenterOfMass", masses.com_m[j] * 1e3, "mm")
     comp = res.compliance
     ca = w.attr(re_, "JointCompliance")
     w.attr(ca, "TorqueUnit", comp.torque_unit, dtype="xs:string")

@@ -444,5 +444,7 @@ def import_aml(path: str | Path, data: bytes | None = None) -> ImportedTask:
     resource, cfg = _resource(r, resource_el, files)
     if r.problems or None in (product, process, resource):
         raise AmlError(r.problems or [Problem(doc.file, None, "", "the task could not be built")])
-    task = MillingTask(product, process, resource, process_el.name if not product_el else f"{product_el.name}: {process_el.name}")
+    parent = process_el.parent
+    name = parent.description if parent is not None and parent.description else f"{product_el.name}: {process_el.name}"
+    task = MillingTask(product, process, resource, name)
     return ImportedTask(task, cfg, doc.file, files, tuple(doc.warnings))

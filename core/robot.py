@@ -109,10 +109,16 @@ class OpwParameters:
 
 @dataclass(frozen=True)
 class LinkMasses:
-    """Masses (kg) and centres of mass (m, in each joint frame) of the 6 moving links."""
+    """Masses (kg) and centres of mass (m, in each joint frame) of the 6 moving links.
+
+    ``table_com_m`` and ``table_frames`` keep the source table as given (e.g. seed Table A1 in its own
+    frames), when it came from one, so that it can be written back as it was.
+    """
 
     masses_kg: np.ndarray
     com_m: np.ndarray
+    table_com_m: np.ndarray | None = field(default=None, compare=False)
+    table_frames: np.ndarray | None = field(default=None, compare=False)
 
     def __post_init__(self):
         m = finite_array("robot.masses_kg", self.masses_kg)
@@ -140,7 +146,7 @@ class LinkMasses:
         if c.shape != (6, 3):
             raise ShapeError("robot.mass_table.com", "(6, 3)", c.shape)
         com = t[:, :3, 3] + np.einsum("nij,nj->ni", t[:, :3, :3], c)
-        return cls(np.asarray(masses_kg, dtype=float), com)
+        return cls(np.asarray(masses_kg, dtype=float), com, c, t)
 
 
 @dataclass(frozen=True)

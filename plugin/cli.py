@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from stiffmill.core.errors import StiffmillError
 
 EXAMPLES = """examples:
+  stiffmill plan examples/square/square.aml --out out/square
+  stiffmill inspect examples/square/square.aml
   stiffmill plan examples/square/task.json --out out/square
   stiffmill plan examples/square/task.json --out out/trrt --planner trrt --seed 7
   stiffmill demo examples/square/task.json
@@ -19,11 +22,18 @@ EXAMPLES = """examples:
 
 
 def _load(path: str, torque_unit: str | None):
+    """A task file: an AML project (.aml) or a stiffmill task (.json)."""
     from dataclasses import replace
 
-    from stiffmill.adapters.task_files import load_task
+    from stiffmill.adapters.task_files import TaskFile, load_task
 
-    tf = load_task(path)
+    if path.lower().endswith(".aml"):
+        from stiffmill.aml.ppr import import_aml
+
+        imp = import_aml(path)
+        tf = TaskFile(imp.task, imp.configuration, imp.source)
+    else:
+        tf = load_task(path)
     if torque_unit:
         res = tf.task.resource
         tf = replace(tf, task=replace(tf.task, resource=replace(res, compliance=res.compliance.with_torque_unit(torque_unit))))
@@ -64,18 +74,45 @@ def cmd_plan(args) -> int:
     from stiffmill.adapters.outputs import plan_files, write_outputs
     from stiffmill.core.planning.plan import PlanOptions, plan_task
 
+    show = sys.stderr.isatty()
+    started = time.perf_counter()
+
+    def progress(stage: str, fraction: float):
+        if show:
+            print(f"  {stage:<12s} {'done' if fraction >= 1 else f'{fraction * 100:3.0f} %'}"
+                  f"  ({time.perf_counter() - started:.2f} s)", file=sys.stderr, flush=True)
+
     t0 = time.perf_counter()
     tf = _load(args.task, args.torque_unit)
     t_import = time.perf_counter() - t0
+    progress("import", 1.0)
     cfg = tf.configuration if args.configuration is None else args.configuration
     opts = PlanOptions(planner=args.planner, objective=args.objective, seed=args.seed, time_limit_s=args.time_limit,
                        k_step=args.k_step, dalpha_step_deg=args.dalpha_step_deg)
-    plan = plan_task(tf.task, cfg, opts)
+    plan = plan_task(tf.task, cfg, opts, progress)
     t1 = time.perf_counter()
-    files = plan_files(plan, {"import": round(t_import, 6)})
+    name = Path(args.task).stem
+    files = plan_files(plan, name, {"import": round(t_import, 6)})
     written = write_outputs(files, args.out)
+    progress("output", 1.0)
     print(format_plan_summary(plan))
-    print(f"wrote {', '.join(str(p) for p in written)} ({time.perf_counter() - t1:.3f} s)")
+    print(f"wrote {', '.join(p.name for p in written)} to {args.out} ({time.perf_counter() - t1:.2f} s)")
+    return 0
+
+
+def cmd_inspect(args) -> int:
+    from stiffmill.aml.inspect import inspect_aml
+
+    print(inspect_aml(args.file))
+    return 0
+
+
+def cmd_export(args) -> int:
+    from stiffmill.aml.export import export_aml
+
+    tf = _load(args.task, None)
+    path = export_aml(tf.task, tf.configuration, args.out, args.name)
+    print(f"wrote {path} and its referenced files")
     return 0
 
 
@@ -108,7 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     def common(sp):
-        sp.add_argument("task", help="task file (stiffmill.task/1 JSON)")
+        sp.add_argument("task", help="task file: an AML project (.aml) or a stiffmill task (.json)")
         sp.add_argument("--torque-unit", choices=["N.m", "N.mm"], help="reading of the compliance tables")
         sp.add_argument("--configuration", type=int, choices=range(8), metavar="0..7",
                         help="KUKA Status of the IK branch (default: the task's)")
@@ -119,7 +156,17 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--dalpha-step-deg", type=float, default=1.0, help="grid step in delta-alpha (default 1 deg)")
     d.set_defaults(func=cmd_demo)
 
-    pl = sub.add_parser("plan", help="plan the stiffest motion of a task and write plan.json and joints.csv")
+    ins = sub.add_parser("inspect", help="print the PPR structure of any CAEX/AML file")
+    ins.add_argument("file")
+    ins.set_defaults(func=cmd_inspect)
+
+    ex = sub.add_parser("export", help="write a task as a CAEX 3.0 AML project")
+    ex.add_argument("task", help="task file (.aml or .json)")
+    ex.add_argument("--out", "-o", required=True, help="output folder")
+    ex.add_argument("--name", default="project", help="base name of the files (default: project)")
+    ex.set_defaults(func=cmd_export)
+
+    pl = sub.add_parser("plan", help="plan the stiffest motion of a task; write plan.json, joints.csv, KRL, plots")
     common(pl)
     pl.add_argument("--out", required=True, help="output folder (created; files in it are replaced whole)")
     pl.add_argument("--planner", choices=["dp", "trrt"], default="dp")

@@ -51,7 +51,7 @@ def doc(square_path):
     (lambda d: d["process"].__setitem__("material", "Kryptonite"), "process.material"),
     (lambda d: d["process"].__setitem__("spindle_speed_rpm", -5), "spindle_speed_rpm"),
     (lambda d: d["process"].__setitem__("depth_of_cut_mm", "deep"), "process.depth_of_cut_mm"),
-    (lambda d: d["product"]["edges"][1].__setitem__("end_mm", [1343, -43, 100]), "zero length"),
+    (lambda d: d["product"]["edges"][1].__setitem__("end_mm", [1343, -43, 99]), "zero length"),
     (lambda d: d["product"]["edges"][2].__setitem__("tool_dir", [1, 0, 0]), "parallel"),
     (lambda d: d["product"]["edges"][0].__setitem__("start_mm", [1, 2]), r"edges\[0\].start_mm"),
     (lambda d: d["process"]["frame_constraints"]["A"].__setitem__("min_deg", 200), "min"),

@@ -52,7 +52,8 @@ def test_plan_writes_outputs_all_or_nothing(square_path, tmp_path):
     r = _run("plan", str(bad), "--out", str(out))
     assert r.returncode == 2 and "nothing to plan" in r.stderr
     assert (out / "plan.json").read_bytes() == before
-    assert sorted(p.name for p in out.iterdir()) == ["joints.csv", "plan.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["costmap.png", "deviation.png", "joints.csv", "plan.json",
+                                                     "task.dat", "task.src"]
 
 
 def test_write_outputs_is_all_or_nothing(tmp_path):
@@ -66,3 +67,53 @@ def test_write_outputs_is_all_or_nothing(tmp_path):
         write_outputs({"a.txt": "new", "../escape.txt": "x"}, tmp_path)
     assert (tmp_path / "a.txt").read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt"]
+
+
+def test_plan_an_aml_project_end_to_end(tmp_path):
+    """stiffmill plan on the bundled AML project: all outputs, and the KRL poses are the plan's TCP frames."""
+    import json
+    import re
+    from pathlib import Path
+
+    import numpy as np
+
+    from stiffmill.adapters.krl import parse_e6pos
+    from stiffmill.core.frames import euler_zyx
+
+    project = Path(__file__).resolve().parents[2] / "examples" / "square" / "square.aml"
+    out = tmp_path / "out"
+    r = _run("plan", str(project), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["costmap.png", "deviation.png", "joints.csv", "plan.json", "square.dat", "square.src"]
+    for png in ("costmap.png", "deviation.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    doc = json.loads((out / "plan.json").read_text())
+    frames = np.array(doc["tcp_frames"])
+    dat = (out / "square.dat").read_text()
+    points = dict(re.findall(r"DECL E6POS (XP\d+)=(\{[^}]*\})", dat))
+    assert len(points) == len(frames)
+    for i, t in enumerate(frames):
+        p = parse_e6pos(points[f"XP{i + 1}"])
+        np.testing.assert_allclose([p["X"], p["Y"], p["Z"]], t[:3, 3], atol=1e-3)  # mm, printed to 0.1 um
+        r_krl = euler_zyx(*np.radians([p["A"], p["B"], p["C"]]))
+        np.testing.assert_allclose(r_krl, t[:3, :3], atol=1e-5)
+        assert p["S"] == doc["configuration"]["status"]
+    src = (out / "square.src").read_text()
+    assert src.count("LIN XP") == len(frames) and "$VEL.CP = 0.005" in src
+    assert "DEF SQUARE( )" in src and src.rstrip().endswith("END")
+    tool = parse_e6pos(re.search(r"DECL FRAME SM_TOOL=(\{[^}]*\})", dat).group(1))
+    np.testing.assert_allclose([tool["X"], tool["Y"], tool["Z"]], np.array(doc["flange_to_tcp"])[:3, 3], atol=1e-3)
+    assert "improvement" in r.stdout and "baseline: stops at corners" in r.stdout
+
+
+def test_inspect_command(tmp_path):
+    from pathlib import Path
+
+    project = Path(__file__).resolve().parents[2] / "examples" / "square" / "square.aml"
+    r = _run("inspect", str(project))
+    assert r.returncode == 0 and "milling task: Paper square" in r.stdout
+    bad = tmp_path / "x.aml"
+    bad.write_text("<CAEXFile><oops></CAEXFile>")
+    r = _run("inspect", str(bad))
+    assert r.returncode == 2 and "not well-formed" in r.stderr and r.stderr.count("\n") == 1

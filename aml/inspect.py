@@ -1,0 +1,62 @@
+"""A readable summary of any CAEX file's PPR structure (``stiffmill inspect``)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from .caex import CaexDocument, parse_caex
+from .errors import AmlError
+from .ppr import import_aml, milling_tasks
+
+__all__ = ["inspect_aml"]
+
+KINDS = ("Product", "Process", "Resource")
+
+
+def _role_names(doc: CaexDocument, e) -> str:
+    return ", ".join(r.split("@")[-1] for r in doc.roles_of(e)) or "-"
+
+
+def inspect_aml(path: str | Path) -> str:
+    """Products, processes, resources, PPR links and external data of a CAEX file, and whether it holds a
+    milling task stiffmill can plan (and if not, why)."""
+    doc = parse_caex(path)
+    out = [f"{doc.file}: CAEX {doc.version}, {sum(1 for _ in doc.elements())} internal elements, "
+           f"{len(doc.classes)} classes in the file" + (f", external libraries {dict(doc.aliases)}" if doc.aliases else "")]
+    for w in doc.warnings:
+        out.append(f"  warning: {w}")
+    for kind in KINDS:
+        items = [e for e in doc.elements() if doc.has_role(e, kind)]
+        out.append(f"{ {'Product': 'products', 'Process': 'processes', 'Resource': 'resources'}[kind]}: {len(items)}")
+        for e in items:
+            extra = [k for k in ("Robot", "Tool", "MillingEdge") if doc.has_role(e, k)]
+            out.append(f"  {e.path}  (line {e.line}; roles {_role_names(doc, e)}"
+                       + (f"; {', '.join(extra)}" if extra else "") + ")")
+    links = list(doc.links())
+    out.append(f"links: {len(links)}")
+    for ln, a, b in links:
+        def side(i, raw):
+            return f"{i.owner.path}.{i.name}" if i is not None else f"unresolved {raw!r}"
+
+        kind = "PPRConnector" if any(i is not None and doc.interface_is(i, "PPRConnector") for i in (a, b)) else "link"
+        out.append(f"  {ln.name} [{kind}]: {side(a, ln.side_a)} <-> {side(b, ln.side_b)}")
+    data = [(e, i) for e in doc.elements() for i in e.interfaces if i.attr("refURI") is not None]
+    out.append(f"external data: {len(data)}")
+    for e, i in data:
+        mime = i.attr("MIMEType").text if i.attr("MIMEType") is not None else "-"
+        out.append(f"  {e.path}.{i.name}: {i.attr('refURI').text} ({mime})")
+    found = milling_tasks(doc)
+    if not found:
+        out.append("milling task: none -- no Process element with milling parameters (SpindleSpeed, or a "
+                   "process description) linked to a product and a resource")
+    else:
+        try:
+            imp = import_aml(path)
+            t = imp.task
+            out.append(f"milling task: {t.name}: {t.product.n} edges, {t.process.material.name}, "
+                       f"F {t.process.force_magnitude_n:.1f} N, robot {t.resource.robot.name}, tool {t.resource.tool.name}, "
+                       f"configuration {imp.configuration}")
+        except AmlError as exc:
+            out.append(f"milling task: found, but it cannot be imported: {exc}")
+            for p in exc.problems[1:]:
+                out.append(f"  also: {p}")
+    return "\n".join(out)

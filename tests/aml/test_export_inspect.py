@@ -1,0 +1,63 @@
+"""The exporter (CAEX 3.0, schema-valid, round trip) and `inspect` on every shared AML example."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from stiffmill.aml.export import export_aml
+from stiffmill.aml.inspect import inspect_aml
+from stiffmill.aml.ppr import import_aml
+
+from .conftest import assert_same_task, shared_examples
+
+
+def test_export_validates_and_reimports(project, tmp_path, caex3_schema):
+    from lxml import etree
+
+    imp = import_aml(project)
+    out = export_aml(imp.task, imp.configuration, tmp_path, "again")
+    assert caex3_schema.validate(etree.parse(str(out))), caex3_schema.error_log
+    again = import_aml(out)
+    assert again.configuration == imp.configuration
+    assert_same_task(again.task, imp.task)
+
+
+def test_the_bundled_example_validates(project, caex3_schema):
+    from lxml import etree
+
+    assert caex3_schema.validate(etree.parse(str(project))), caex3_schema.error_log
+
+
+def test_the_bundled_example_is_what_make_project_writes(project, tmp_path, monkeypatch):
+    """examples/square is generated; it must not drift from the code that generates it."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_project", project.parent / "make_project.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    monkeypatch.setattr(mod, "HERE", tmp_path)
+    (tmp_path / "task.json").write_text((project.parent / "task.json").read_text())
+    mod.main()
+    for name in ("square.aml", "square_process.xml", "square_robot.urdf", "square_workpiece.stl"):
+        assert (tmp_path / name).read_bytes() == (project.parent / name).read_bytes(), name
+
+
+def test_inspect_the_example(project):
+    text = inspect_aml(project)
+    assert "CAEX 3.0" in text
+    assert "milling task: Paper square" in text and "4 edges" in text
+    assert "WorkpieceToMilling [PPRConnector]" in text
+
+
+@pytest.mark.parametrize("path", shared_examples(), ids=lambda p: p.name)
+def test_inspect_every_shared_example(path: Path):
+    text = inspect_aml(path)
+    assert text.splitlines()[0].startswith(str(path))
+    assert "milling task: none" in text
+
+
+def test_shared_examples_are_there_or_skipped():
+    if not shared_examples():
+        pytest.skip("../shared/aml-examples is not here (a user's clone); the inspect tests above did not run")
+    assert len(shared_examples()) >= 6
