@@ -17,6 +17,7 @@ import numpy as np
 
 from stiffmill.adapters.task_files import load_task
 from stiffmill.core.planning import RmpSpace, ValidityThresholds, evaluate_grid, evaluate_path, plan_dp
+from stiffmill.core.planning.path import baseline_samples
 from stiffmill.core.planning.trrt import plan_trrt
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "square" / "task.json"
@@ -44,7 +45,7 @@ def main(seeds: int, exact_seeds: int, repeats: int) -> None:
             totals.append(t2 - t0)
             grids.append(t1 - t0)
             dps.append(t2 - t1)
-        path = evaluate_path(space, grid.k, grid.dalpha[r.columns])
+        path = evaluate_path(space, grid.k[r.rows], grid.dalpha[r.columns])
         optimum[objective] = (r, path)
         print(f"DP {objective:15s}: cost map + DP median {statistics.median(totals):.3f} s "
               f"(cost map {statistics.median(grids):.3f} s, DP {statistics.median(dps):.3f} s; target < 0.5 s); "
@@ -52,9 +53,12 @@ def main(seeds: int, exact_seeds: int, repeats: int) -> None:
               f"max {path.max_deviation_mm:.3f} mm, mean {path.mean_deviation_mm:.3f} mm, work {path.mechanical_work:.4f}, "
               f"valid {path.valid}")
 
-    base = evaluate_path(space, grid.k, np.zeros_like(grid.k))
+    base = evaluate_path(space, *baseline_samples(space, grid.k))
     print(f"baseline delta-alpha = 0: max {base.max_deviation_mm:.3f} mm, mean {base.mean_deviation_mm:.3f} mm, "
-          f"work {base.mechanical_work:.4f}, valid motion {base.valid}" + ("" if base.valid else f" ({'; '.join(base.violations)})"))
+          f"work {base.mechanical_work:.4f}, valid motion {base.valid}, stops {len(base.stops)}"
+          + ("" if base.valid else f" ({'; '.join(base.violations)})"))
+    no_stops = evaluate_path(space, grid.k, np.zeros_like(grid.k))
+    print(f"  without corner stops it is {'valid' if no_stops.valid else 'not valid: ' + '; '.join(no_stops.violations)}")
     for objective, (_, path) in optimum.items():
         print(f"  improvement of DP {objective}: max {100 * (1 - path.max_deviation_mm / base.max_deviation_mm):.1f} %, "
               f"mean {100 * (1 - path.mean_deviation_mm / base.mean_deviation_mm):.1f} %")

@@ -192,6 +192,12 @@ def main(argv: list[str] | None = None) -> int:
     except StiffmillError as exc:
         print(f"stiffmill: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        print(f"stiffmill: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("stiffmill: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
