@@ -12,29 +12,26 @@ import shutil
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 from stiffmill.core.errors import InputError
 from stiffmill.core.planning.plan import Plan
 
 from .plan_json import plan_json
-from .units import m_to_mm, rad_to_deg
 
-__all__ = ["joints_csv", "write_outputs"]
+__all__ = ["joints_csv", "write_outputs", "files_from_document", "plan_files"]
 
 
-def joints_csv(plan: Plan) -> str:
-    """One row per path sample: k, delta-alpha, A1..A6 (deg), state cost and TCP deviation (mm)."""
-    p = plan.path
+def joints_csv(doc: dict) -> str:
+    """One row per path sample of a plan document: k, delta-alpha, A1..A6 (deg), state cost and deviation (mm)."""
     out = io.StringIO()
     w = csv.writer(out, lineterminator="\n")
     w.writerow(["k", "dalpha_deg", "A1_deg", "A2_deg", "A3_deg", "A4_deg", "A5_deg", "A6_deg", "cost_mm",
                 "dx_mm", "dy_mm", "dz_mm"])
-    q = rad_to_deg(p.q)
-    dev = m_to_mm(p.deviation_m)
-    for i in range(p.k.size):
-        w.writerow([f"{p.k[i]:.6g}", f"{np.degrees(p.dalpha[i]):.6f}", *(f"{x:.6f}" for x in q[i]),
-                    f"{p.cost_mm[i]:.6f}", *(f"{x:.6f}" for x in dev[i])])
+
+    def f(x):
+        return "" if x is None else f"{x:.6f}"
+
+    for (k, a), q, c, d in zip(doc["rmp_path"], doc["joint_path_deg"], doc["state_cost_mm"], doc["tcp_deviation_mm"]):
+        w.writerow([f"{k:.6g}", f(a), *(f(x) for x in q), f(c), *(f(x) for x in d)])
     return out.getvalue()
 
 
@@ -63,18 +60,24 @@ def write_outputs(files: dict[str, str | bytes], out_dir: str | Path) -> list[Pa
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def plan_files(plan: Plan, name: str = "stiffmill", timings: dict | None = None) -> dict[str, str | bytes]:
-    """All outputs of a plan by file name: plan.json, joints.csv, the KRL program, the two pictures."""
-    import time
+def files_from_document(doc: dict, name: str = "stiffmill") -> dict[str, str | bytes]:
+    """All outputs of a plan document by file name: plan.json, joints.csv, the KRL program, the pictures.
 
+    The same for a local plan and for one received from the planner service.
+    """
     from .krl import krl_program
     from .plots import costmap_png, deviation_png
 
-    t0 = time.perf_counter()
-    src, dat = krl_program(plan, name)
-    files: dict[str, str | bytes] = {"joints.csv": joints_csv(plan), f"{name}.src": src, f"{name}.dat": dat,
-                                     "costmap.png": costmap_png(plan), "deviation.png": deviation_png(plan)}
-    all_timings = dict(timings or {})
-    all_timings["output"] = round(time.perf_counter() - t0, 6)
-    files["plan.json"] = plan_json(plan, all_timings)
+    src, dat = krl_program(doc, name)
+    files: dict[str, str | bytes] = {"plan.json": plan_json(doc), "joints.csv": joints_csv(doc),
+                                     f"{name}.src": src, f"{name}.dat": dat, "deviation.png": deviation_png(doc)}
+    if "cost_map" in doc:
+        files["costmap.png"] = costmap_png(doc)
     return files
+
+
+def plan_files(plan: Plan, name: str = "stiffmill", timings: dict | None = None) -> dict[str, str | bytes]:
+    """All outputs of a local plan by file name (see :func:`files_from_document`)."""
+    from .plan_json import plan_to_dict
+
+    return files_from_document(plan_to_dict(plan, timings, include_cost_map=True), name)

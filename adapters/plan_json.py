@@ -39,8 +39,17 @@ def _figures(path: EvaluatedPath) -> dict:
             "stops": [{"k": k, "from_dalpha_deg": a, "to_dalpha_deg": b} for k, a, b in path.stops]}
 
 
-def plan_to_dict(plan: Plan, timings: dict | None = None) -> dict:
-    """The plan as the ``stiffmill.plan/1`` document (JSON-ready: lists, numbers, strings; nan -> null)."""
+def _path_arrays(path: EvaluatedPath) -> dict:
+    return {"rmp_path": [[_num(k), _num(a)] for k, a in zip(path.k, rad_to_deg(path.dalpha))],
+            "tcp_deviation_mm": [[_num(x) for x in row] for row in np.round(m_to_mm(path.deviation_m), 9)],
+            "state_cost_mm": [_num(x) for x in np.round(path.cost_mm, 9)]}
+
+
+def plan_to_dict(plan: Plan, timings: dict | None = None, include_cost_map: bool = False) -> dict:
+    """The plan as the ``stiffmill.plan/1`` document (JSON-ready: lists, numbers, strings; nan -> null).
+
+    ``include_cost_map`` adds the grid's state costs (``cost_map``), from which the cost-map picture is drawn.
+    """
     from stiffmill.core.ik import status_of, turn_of
 
     task, path, opts = plan.task, plan.path, plan.options
@@ -60,7 +69,8 @@ def plan_to_dict(plan: Plan, timings: dict | None = None) -> dict:
     })
     all_timings = {k: round(v, 6) for k, v in plan.timings.items()}
     all_timings.update(timings or {})
-    return {
+    c = task.process.cutting
+    doc = {
         "schema": SCHEMA,
         "task": {
             "name": task.name,
@@ -71,6 +81,10 @@ def plan_to_dict(plan: Plan, timings: dict | None = None) -> dict:
             "robot": task.resource.robot.name,
             "tool": task.resource.tool.name,
             "process_force_n_magnitude": task.process.force_magnitude_n,
+            "process": {"material": task.process.material.name, "spindle_speed_rpm": c.spindle_speed_rpm,
+                        "feed_rate_mm_s": c.feed_rate_m_s * 1e3, "depth_of_cut_mm": c.depth_of_cut_m * 1e3,
+                        "width_of_cut_mm": c.width_of_cut_m * 1e3, "tool_diameter_mm": c.tool_diameter_m * 1e3,
+                        "teeth": c.teeth},
         },
         "rmp_path": [[_num(k), _num(a)] for k, a in zip(path.k, rad_to_deg(path.dalpha))],
         "joint_path_deg": [[_num(x) for x in row] for row in np.round(q_deg, 9)],
@@ -82,9 +96,15 @@ def plan_to_dict(plan: Plan, timings: dict | None = None) -> dict:
         "state_cost_mm": [_num(x) for x in np.round(path.cost_mm, 9)],
         "timings": all_timings,
         "summary": summary,
+        "baseline_path": _path_arrays(plan.baseline),
     }
+    if include_cost_map:
+        g = plan.grid
+        doc["cost_map"] = {"k": g.k.tolist(), "dalpha_deg": np.round(rad_to_deg(g.dalpha), 9).tolist(),
+                           "state_cost_mm": [[_num(x) for x in row] for row in np.round(g.cost_mm, 5)]}
+    return doc
 
 
-def plan_json(plan: Plan, timings: dict | None = None) -> str:
-    """The plan document as JSON text."""
-    return json.dumps(plan_to_dict(plan, timings), indent=1, allow_nan=False)
+def plan_json(doc: dict) -> str:
+    """A plan document as JSON text."""
+    return json.dumps(doc, separators=(",", ":"), allow_nan=False)
