@@ -139,6 +139,81 @@ def format_plan_summary(plan) -> str:
     return "\n".join(lines)
 
 
+def cmd_serve(args) -> int:
+    import signal
+    import threading
+
+    from stiffmill.plugin.service import PlannerService
+    from stiffmill.plugin.zconfig import DEFAULT_ENDPOINT, zenoh_config
+
+    listen = args.listen or ([] if args.config else [DEFAULT_ENDPOINT])
+    cfg = zenoh_config("peer", listen, args.connect or [], args.config)
+    done = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: done.set())
+    with PlannerService(cfg, workers=args.workers, queue_size=args.queue) as svc:
+        ids = ", ".join(w.id for w in svc.workers)
+        print(f"stiffmill planner service on {', '.join(listen) or '(config)'}: workers {ids}; "
+              f"queue {args.queue} per worker, BUSY beyond", flush=True)
+        done.wait()
+        print("stiffmill: stopping", flush=True)
+    return 0
+
+
+def cmd_router(args) -> int:
+    import signal
+    import threading
+
+    import zenoh
+
+    from stiffmill.plugin.zconfig import DEFAULT_ENDPOINT, zenoh_config
+
+    listen = args.listen or ([] if args.config else [DEFAULT_ENDPOINT])
+    cfg = zenoh_config("router", listen, args.connect or [], args.config)
+    done = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: done.set())
+    with zenoh.open(cfg):
+        print(f"stiffmill Zenoh router on {', '.join(listen) or '(config)'}", flush=True)
+        done.wait()
+    return 0
+
+
+def cmd_request(args) -> int:
+    from stiffmill.adapters.outputs import files_from_document, write_outputs
+    from stiffmill.plugin.client import PlannerClient
+    from stiffmill.plugin.zconfig import DEFAULT_ENDPOINT, zenoh_config
+
+    cfg = zenoh_config("peer", [], args.connect or ([] if args.config else [DEFAULT_ENDPOINT]), args.config)
+    options = {"planner": args.planner, "objective": args.objective, "seed": args.seed,
+               "time_limit_s": args.time_limit, "include_cost_map": True}
+    if args.torque_unit:
+        options["torque_unit"] = args.torque_unit
+    show = sys.stderr.isatty()
+
+    def progress(msg):
+        if show:
+            print(f"  {msg['stage']:<12s} {msg['fraction'] * 100:3.0f} %  (worker {msg['worker']})", file=sys.stderr, flush=True)
+
+    with PlannerClient(cfg) as client:
+        try:
+            doc, meta = client.plan_file(args.task, options, timeout_s=args.timeout, progress=progress)
+        except Exception as exc:
+            from stiffmill.plugin.protocol import ServiceError
+
+            if isinstance(exc, ServiceError):
+                print(f"stiffmill: error: {exc.code}: {exc.message}", file=sys.stderr)
+                return 3
+            raise
+    written = write_outputs(files_from_document(doc, Path(args.task).stem), args.out)
+    sm = doc["summary"]
+    print(f"planned by worker {meta.get('worker')} in {meta.get('planning_time_s', 0):.3f} s: max {sm['max_deviation_mm']:.3f} mm, "
+          f"mean {sm['mean_deviation_mm']:.3f} mm (baseline {sm['baseline']['max_deviation_mm']:.3f} / "
+          f"{sm['baseline']['mean_deviation_mm']:.3f} mm)")
+    print(f"wrote {', '.join(p.name for p in written)} to {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="stiffmill", description="Stiffness-optimal motion for robotic milling.",
                                 epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -155,6 +230,33 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--k-step", type=float, default=1.0, help="grid step in k (default 1)")
     d.add_argument("--dalpha-step-deg", type=float, default=1.0, help="grid step in delta-alpha (default 1 deg)")
     d.set_defaults(func=cmd_demo)
+
+    sv = sub.add_parser("serve", help="run the planner service over Zenoh (loopback only by default)")
+    sv.add_argument("--config", help="a Zenoh JSON5 config file replacing the loopback-only default")
+    sv.add_argument("--listen", action="append", help="endpoint to listen on (default tcp/127.0.0.1:7447)")
+    sv.add_argument("--connect", action="append", help="endpoint to connect to (e.g. a router)")
+    sv.add_argument("--workers", type=int, default=1, help="planning processes (default 1)")
+    sv.add_argument("--queue", type=int, default=4, help="requests waiting per worker before BUSY (default 4)")
+    sv.set_defaults(func=cmd_serve)
+
+    ro = sub.add_parser("router", help="run a Zenoh router (for workers on several machines)")
+    ro.add_argument("--config")
+    ro.add_argument("--listen", action="append")
+    ro.add_argument("--connect", action="append")
+    ro.set_defaults(func=cmd_router)
+
+    rq = sub.add_parser("request", help="ask the planner service for a plan and write the same outputs as plan")
+    rq.add_argument("task", help="an AML project (sent zipped with its files), a .zip/.amlx or a JSON task")
+    rq.add_argument("--connect", action="append", help="service endpoint (default tcp/127.0.0.1:7447)")
+    rq.add_argument("--config")
+    rq.add_argument("--out", required=True)
+    rq.add_argument("--planner", choices=["dp", "trrt"], default="dp")
+    rq.add_argument("--objective", choices=["mechanical-work", "mean", "max"], default="mechanical-work")
+    rq.add_argument("--seed", type=int, default=1)
+    rq.add_argument("--time-limit", type=float, default=10.0)
+    rq.add_argument("--torque-unit", choices=["N.m", "N.mm"])
+    rq.add_argument("--timeout", type=float, default=120.0, help="seconds to wait for the plan (default 120)")
+    rq.set_defaults(func=cmd_request)
 
     ins = sub.add_parser("inspect", help="print the PPR structure of any CAEX/AML file")
     ins.add_argument("file")

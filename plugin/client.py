@@ -1,0 +1,129 @@
+"""The client a CAM plugin embeds to ask the planner service for plans (``stiffmill request``).
+
+It discovers workers through their liveliness tokens and sends each request to the worker it has given
+the least work (Zenoh does not balance queryables on one key); a request whose worker vanishes (no reply at
+all) is sent again to another worker. Progress arrives through a callback; ``cancel(request_id)`` stops a
+request; every request has a timeout.
+"""
+from __future__ import annotations
+
+import json
+import threading
+import time
+import uuid
+from pathlib import Path
+
+from .protocol import ENCODING_AML, ENCODING_JSON, ENCODING_ZIP, PREFIX, ServiceError, keys, zip_project
+
+__all__ = ["PlannerClient"]
+
+
+class PlannerClient:
+    """A Zenoh session that talks to the planner service. Use as a context manager."""
+
+    def __init__(self, config, prefix: str = PREFIX, discovery_s: float = 5.0):
+        import zenoh
+
+        self.keys = keys(prefix)
+        self.session = zenoh.open(config)
+        self._workers: dict[str, int] = {}
+        self._lock = threading.Lock()
+        self._seen = threading.Event()
+        self._sub = self.session.liveliness().declare_subscriber(f"{self.keys['worker']}/*", self._on_token, history=True)
+        self._seen.wait(discovery_s)
+
+    def _on_token(self, sample):
+        wid = str(sample.key_expr).rsplit("/", 1)[-1]
+        with self._lock:
+            if str(sample.kind).endswith("PUT"):
+                self._workers.setdefault(wid, 0)
+                self._seen.set()
+            else:
+                self._workers.pop(wid, None)
+
+    def workers(self) -> list[str]:
+        """Ids of the workers alive now."""
+        with self._lock:
+            return sorted(self._workers)
+
+    def close(self):
+        try:
+            self._sub.undeclare()
+        finally:
+            self.session.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def cancel(self, request_id: str) -> None:
+        """Ask the service to stop a request (it then answers CANCELLED)."""
+        self.session.put(f"{self.keys['cancel']}/{request_id}", b"")
+
+    def _pick(self, exclude: set) -> str | None:
+        with self._lock:
+            live = [(n, w) for w, n in self._workers.items() if w not in exclude]
+        return min(live)[1] if live else None
+
+    def request(self, payload: bytes, encoding: str, options: dict | None = None, timeout_s: float = 120.0,
+                progress=None, request_id: str | None = None, retries: int = 2) -> tuple[dict, dict]:
+        """Plan one project: (plan document, reply attachment). Raises :class:`ServiceError` on an error reply."""
+        import zenoh
+
+        rid = request_id or uuid.uuid4().hex
+        att = json.dumps({"request_id": rid, "options": dict(options or {})}).encode()
+        sub = None
+        if progress is not None:
+            sub = self.session.declare_subscriber(f"{self.keys['progress']}/{rid}",
+                                                  lambda s: progress(json.loads(s.payload.to_bytes())))
+        tried: set = set()
+        deadline = time.monotonic() + timeout_s
+        try:
+            for _ in range(retries + 1):
+                wid = self._pick(tried)
+                key = f"{self.keys['worker']}/{wid}/plan" if wid else self.keys["plan"]
+                if wid:
+                    with self._lock:
+                        self._workers[wid] = self._workers.get(wid, 0) + 1
+                    tried.add(wid)
+                remaining = max(deadline - time.monotonic(), 0.1)
+                try:
+                    replies = list(self.session.get(key, payload=payload, encoding=zenoh.Encoding(encoding),
+                                                    attachment=att, timeout=remaining))
+                finally:
+                    if wid:
+                        with self._lock:
+                            if wid in self._workers:
+                                self._workers[wid] -= 1
+                for r in replies:
+                    if r.ok is not None:
+                        meta = json.loads(r.ok.attachment.to_bytes()) if r.ok.attachment is not None else {}
+                        return json.loads(r.ok.payload.to_bytes()), meta
+                    body = r.err.payload.to_bytes()
+                    try:
+                        e = json.loads(body)
+                        raise ServiceError(e.get("code", "INTERNAL"), e.get("message", ""), e.get("details"))
+                    except (json.JSONDecodeError, AttributeError):
+                        raise ServiceError("INTERNAL", body.decode(errors="replace")) from None
+                if time.monotonic() >= deadline:
+                    raise ServiceError("TIMEOUT", f"no reply within {timeout_s:g} s", {"request_id": rid})
+                # no reply at all: the worker vanished mid-request; try another one
+            raise ServiceError("INTERNAL", f"no worker answered after {len(tried)} tries", {"request_id": rid})
+        finally:
+            if sub is not None:
+                sub.undeclare()
+
+    def plan_file(self, path: str | Path, options: dict | None = None, **kw) -> tuple[dict, dict]:
+        """Plan an AML project (sent zipped with the files it references) or a JSON task file."""
+        p = Path(path)
+        if p.suffix.lower() == ".json":
+            return self.request(p.read_bytes(), ENCODING_JSON, options, **kw)
+        if p.suffix.lower() in (".zip", ".amlx"):
+            return self.request(p.read_bytes(), ENCODING_ZIP, options, **kw)
+        try:
+            payload = zip_project(p)
+        except Exception:
+            return self.request(p.read_bytes(), ENCODING_AML, options, **kw)
+        return self.request(payload, ENCODING_ZIP, options, **kw)
