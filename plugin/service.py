@@ -60,14 +60,22 @@ class _Worker:
 
         ctx = mp.get_context("spawn")
         parent, child = ctx.Pipe()
-        proc = ctx.Process(target=worker_main, args=(child,), name=f"stiffmill-planner-{self.id}", daemon=True)
+        # not daemonic: a worker starts its own T-RRT child processes (stop() ends every worker)
+        proc = ctx.Process(target=worker_main, args=(child,), name=f"stiffmill-planner-{self.id}", daemon=False)
         proc.start()
         child.close()
         self.proc, self.conn, self.pid = proc, parent, proc.pid
 
     def kill(self):
+        """End the planning process and its children (its process group)."""
+        import os
+        import signal
+
         if self.proc is not None and self.proc.is_alive():
-            self.proc.kill()
+            try:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            except OSError:
+                self.proc.kill()
             self.proc.join(5)
         if self.conn is not None:
             self.conn.close()

@@ -41,6 +41,13 @@ def plan_request(payload: bytes, encoding: str, options: dict, progress=None) ->
 def worker_main(conn) -> None:
     """The loop of a worker process (a multiprocessing target)."""
     from stiffmill.core.errors import PlanningError
+    from stiffmill.core.planning.trrt import die_with_parent
+
+    die_with_parent()
+    try:
+        os.setpgid(0, 0)  # its own process group: the service ends it together with its T-RRT children
+    except OSError:
+        pass
 
     from .protocol import ServiceError, planning_error_details
 

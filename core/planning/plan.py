@@ -28,6 +28,7 @@ class PlanOptions:
     seed: int = 1
     time_limit_s: float = 10.0
     epsilon: float = DEFAULT_EPSILON
+    trrt_restarts: int = 4
     k_step: float = 1.0
     dalpha_step_deg: float = 1.0
     thresholds: ValidityThresholds = field(default_factory=ValidityThresholds)
@@ -44,6 +45,8 @@ class PlanOptions:
             raise InputError("time_limit_s", self.time_limit_s, "must be in (0, 3600] s")
         if not (isinstance(self.epsilon, (int, float)) and 0 <= self.epsilon < 1e3):
             raise InputError("epsilon", self.epsilon, "must be >= 0")
+        if isinstance(self.trrt_restarts, bool) or not isinstance(self.trrt_restarts, int) or not 1 <= self.trrt_restarts <= 1000:
+            raise InputError("trrt_restarts", self.trrt_restarts, "must be a whole number in 1..1000")
 
 
 def improvement_pct(baseline: float, planned: float) -> float:
@@ -95,7 +98,8 @@ def plan_task(task: MillingTask, configuration: int, options: PlanOptions = Plan
     else:
         from .trrt import plan_trrt
 
-        k, dalpha = grid.k, plan_trrt(grid, options.epsilon, options.seed, options.time_limit_s).dalpha_on_grid
+        k, dalpha = grid.k, plan_trrt(grid, options.epsilon, options.seed, options.time_limit_s,
+                                      restarts=options.trrt_restarts).dalpha_on_grid
     planning = time.perf_counter() - t1
     timings["planning"] = planning
     report("planning", 1.0)

@@ -274,7 +274,20 @@ def _solve(problem: _Problem):
     return best, f"{status} ({runs} runs)", time.perf_counter() - t0, counters
 
 
+def die_with_parent() -> None:
+    """Ask Linux to end this process when its parent ends (no orphans planning on); elsewhere a no-op."""
+    try:
+        import ctypes
+        import signal
+
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 def _child(conn, problem: _Problem) -> None:
+    die_with_parent()
     try:
         waypoints, status, seconds, counters = _solve(problem)
         conn.send(("ok", (waypoints, status, seconds, counters)))
