@@ -68,8 +68,11 @@ class PlannerClient:
         return min(live)[1] if live else None
 
     def request(self, payload: bytes, encoding: str, options: dict | None = None, timeout_s: float = 120.0,
-                progress=None, request_id: str | None = None, retries: int = 2) -> tuple[dict, dict]:
-        """Plan one project: (plan document, reply attachment). Raises :class:`ServiceError` on an error reply."""
+                progress=None, request_id: str | None = None, retries: int = 2, decode: bool = True) -> tuple[dict, dict]:
+        """Plan one project: (plan document, reply attachment). Raises :class:`ServiceError` on an error reply.
+
+        With ``decode=False`` the document is returned as the JSON bytes received.
+        """
         import zenoh
 
         rid = request_id or uuid.uuid4().hex
@@ -100,7 +103,8 @@ class PlannerClient:
                 for r in replies:
                     if r.ok is not None:
                         meta = json.loads(r.ok.attachment.to_bytes()) if r.ok.attachment is not None else {}
-                        return json.loads(r.ok.payload.to_bytes()), meta
+                        body = r.ok.payload.to_bytes()
+                        return (json.loads(body) if decode else body), meta
                     body = r.err.payload.to_bytes()
                     try:
                         e = json.loads(body)

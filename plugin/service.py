@@ -140,7 +140,7 @@ class _Worker:
             if kind == "progress":
                 svc.publish_progress(job, msg[2], msg[3], self)
             elif kind == "done":
-                svc.answer_ok(job, msg[2], self, msg[3])
+                svc.answer_ok(job, msg[2], self, msg[3], msg[4])
                 return
             elif kind == "error":
                 svc.answer_error(job, msg[2], msg[3], dict(msg[4], worker=self.id))
@@ -289,14 +289,14 @@ class PlannerService:
             self.jobs.pop(job.request_id, None)
         self._reply_err(job.query, code, message, dict(details or {}, request_id=job.request_id), job.request_id)
 
-    def answer_ok(self, job: _Job, doc: bytes, worker: _Worker, planning_s: float):
+    def answer_ok(self, job: _Job, doc: bytes, worker: _Worker, planning_s: float, compute_s: float):
         with self.lock:
             if job.answered:
                 return
             job.answered = True
             self.jobs.pop(job.request_id, None)
         att = json.dumps({"request_id": job.request_id, "worker": worker.id, "planning_time_s": planning_s,
-                          "service_time_s": time.perf_counter() - job.received}).encode()
+                          "compute_time_s": compute_s, "service_time_s": time.perf_counter() - job.received}).encode()
         try:
             job.query.reply(job.query.key_expr, doc, encoding=ENCODING_JSON, attachment=att)
         except Exception:

@@ -2,12 +2,14 @@
 
 Run as its own process so that a crash of a native library ends one request, not the service. Messages
 from the service: ``("plan", request_id, payload, encoding, options)`` or ``("stop",)``. Messages back:
-``("progress", request_id, stage, fraction)``, ``("done", request_id, plan_json_bytes, planning_s)``,
+``("progress", request_id, stage, fraction)``, ``("done", request_id, plan_json_bytes, planning_s, compute_s)``
+(compute_s: import, planning and the document together),
 ``("error", request_id, code, message, details)``.
 """
 from __future__ import annotations
 
 import os
+import time
 import traceback
 from dataclasses import replace
 
@@ -59,10 +61,11 @@ def worker_main(conn) -> None:
         if msg[0] == "stop":
             return
         _, rid, payload, encoding, options = msg
+        t0 = time.perf_counter()
         try:
             doc, seconds = plan_request(payload, encoding, options,
                                         lambda stage, fraction: conn.send(("progress", rid, stage, fraction)))
-            conn.send(("done", rid, doc, seconds))
+            conn.send(("done", rid, doc, seconds, time.perf_counter() - t0))
         except ServiceError as exc:
             conn.send(("error", rid, exc.code, exc.message, exc.details))
         except PlanningError as exc:
