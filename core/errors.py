@@ -6,7 +6,7 @@ where it came from.
 """
 from __future__ import annotations
 
-__all__ = ["StiffmillError", "InputError", "ShapeError", "PlanningError"]
+__all__ = ["StiffmillError", "InputError", "ShapeError", "PlanningError", "FmuBuildError"]
 
 
 class StiffmillError(Exception):
@@ -51,3 +51,7 @@ class PlanningError(StiffmillError):
     def __init__(self, message: str, k_ranges: list | tuple = ()):
         self.k_ranges = [tuple(r) for r in k_ranges]
         super().__init__(message)
+
+
+class FmuBuildError(StiffmillError):
+    """An FMU cannot be built (no C compiler, a compiler error, ...)."""

@@ -1,0 +1,34 @@
+/* stiffmill compliance model: joint torques, joint deflections and TCP deviation of a 6R robot
+ * (Diaz Posada et al. 2017, Eq. 3-10), the same equations and data as stiffmill.core.
+ * Per-model data come from the generated model_data.h. */
+#ifndef STIFFMILL_COMPLIANCE_MODEL_H
+#define STIFFMILL_COMPLIANCE_MODEL_H
+
+typedef struct {
+    /* kinematics: joint placement in its parent (row-major 4x4), joint axis in its own frame */
+    double placement[6][16];
+    double axis[6][3];
+    double tcp_in_6[3];        /* the TCP in joint frame 6 */
+    double ee_com_in_6[3];     /* the end-effector's centre of mass in joint frame 6 */
+    double link_mass[6];       /* kg */
+    double link_com[6][3];     /* m, in the joint frames */
+    double ee_mass;            /* kg */
+    double lower[6], upper[6]; /* joint limits, rad */
+    /* tunable parameters */
+    double gravity[3];         /* m/s^2, base frame */
+    double coeff[6][8];        /* S_a .. S_h per joint (Eq. 6) */
+    double s_min[6], s_max[6]; /* backlash band, in the table's torque unit */
+    double torque_scale;       /* N.m -> the table's torque unit */
+} SmModel;
+
+/* Evaluate the model for joint values q (rad) and the process force f (N, base frame, at the TCP).
+ * Outputs: tau (N.m), dq (rad), dx (m, base frame) and its norm (m). Returns 0, or -1 for a non-finite input. */
+int sm_evaluate(const SmModel *m, const double q[6], const double f[3],
+                double tau[6], double dq[6], double dx[3], double *norm);
+
+/* Index of the first joint outside its limits, or -1. */
+int sm_limit_violation(const SmModel *m, const double q[6]);
+
+void sm_default_model(SmModel *m);
+
+#endif

@@ -1,0 +1,260 @@
+/* FMI 2.0 glue (Model Exchange and Co-Simulation, no continuous states) around compliance_model.c.
+ * Outputs depend on the inputs directly and are computed when read after an input changed. */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "compliance_model.h"
+#include "model_data.h"
+
+typedef enum { ST_INSTANTIATED, ST_INIT, ST_RUNNING, ST_TERMINATED } State;
+
+typedef struct {
+    SmModel m;
+    double in[SM_N_INPUTS];
+    double out[SM_N_OUTPUTS];
+    int dirty;
+    fmi2Status eval_status;
+    fmi2CallbackFunctions cb;
+    char *name;
+    int logging;
+    fmi2Type type;
+    double time;
+    State state;
+} Inst;
+
+static void logf_(Inst *c, fmi2Status st, const char *cat, const char *fmt, ...) {
+    if (!c || !c->cb.logger) return;
+    if (!c->logging && st < fmi2Warning) return;
+    char buf[512];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    c->cb.logger(c->cb.componentEnvironment, c->name, st, cat, "%s", buf);
+}
+
+#define INST ((Inst *)c)
+#define NOT_SUPPORTED(fn) do { logf_(INST, fmi2Error, "logStatusError", fn " is not supported by this FMU"); return fmi2Error; } while (0)
+
+static double *param_slot(Inst *c, fmi2ValueReference vr) {
+    if (vr >= SM_VR_GRAVITY && vr < SM_VR_GRAVITY + 3) return &c->m.gravity[vr - SM_VR_GRAVITY];
+    if (vr >= SM_VR_COEFF && vr < SM_VR_COEFF + 48) return &c->m.coeff[(vr - SM_VR_COEFF) / 8][(vr - SM_VR_COEFF) % 8];
+    if (vr >= SM_VR_SMIN && vr < SM_VR_SMIN + 6) return &c->m.s_min[vr - SM_VR_SMIN];
+    if (vr >= SM_VR_SMAX && vr < SM_VR_SMAX + 6) return &c->m.s_max[vr - SM_VR_SMAX];
+    if (vr == SM_VR_TORQUE_SCALE) return &c->m.torque_scale;
+    return NULL;
+}
+
+static fmi2Status evaluate(Inst *c) {
+    if (!c->dirty) return c->eval_status;
+    double *q = c->in, *f = c->in + 6, *o = c->out, norm;
+    c->dirty = 0;
+    if (sm_evaluate(&c->m, q, f, o, o + 6, o + 12, &norm) != 0) {
+        for (int i = 0; i < SM_N_OUTPUTS; i++) o[i] = NAN;
+        for (int i = 0; i < SM_N_INPUTS; i++)
+            if (!isfinite(c->in[i])) {
+                logf_(c, fmi2Error, "logStatusError", "input %s = %g is not finite; outputs are NaN", sm_input_names[i], c->in[i]);
+                break;
+            }
+        return c->eval_status = fmi2Error;
+    }
+    o[15] = norm;
+    int j = sm_limit_violation(&c->m, q);
+    if (j >= 0) {
+        logf_(c, fmi2Warning, "logStatusWarning", "input q%d = %g rad is outside the joint range [%g, %g] rad", j + 1,
+              q[j], c->m.lower[j], c->m.upper[j]);
+        return c->eval_status = fmi2Warning;
+    }
+    return c->eval_status = fmi2OK;
+}
+
+/* ---- inquiry, life cycle --------------------------------------------------------------------- */
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n, const fmi2String cats[]) {
+    (void)n; (void)cats;
+    if (!c) return fmi2Error;
+    INST->logging = loggingOn;
+    return fmi2OK;
+}
+
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
+                              const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean loggingOn) {
+    (void)resources; (void)visible;
+    if (!cb || !cb->logger) return NULL;
+    if (!guid || strcmp(guid, SM_GUID) != 0) {
+        cb->logger(cb->componentEnvironment, name, fmi2Error, "logStatusError",
+                   "wrong GUID %s; this FMU is %s", guid ? guid : "(null)", SM_GUID);
+        return NULL;
+    }
+    Inst *c = (Inst *)calloc(1, sizeof(Inst));
+    if (!c) return NULL;
+    sm_default_model(&c->m);
+    for (int i = 0; i < SM_N_INPUTS; i++) c->in[i] = sm_input_start[i];
+    c->dirty = 1;
+    c->cb = *cb;
+    c->name = strdup(name ? name : "stiffmill");
+    c->logging = loggingOn;
+    c->type = type;
+    c->state = ST_INSTANTIATED;
+    return c;
+}
+
+void fmi2FreeInstance(fmi2Component c) {
+    if (!c) return;
+    free(INST->name);
+    free(c);
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real start, fmi2Boolean stopDef,
+                               fmi2Real stop) {
+    (void)tolDef; (void)tol; (void)stopDef; (void)stop;
+    if (!c) return fmi2Error;
+    INST->time = start;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { if (!c) return fmi2Error; INST->state = ST_INIT; return fmi2OK; }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    if (!c) return fmi2Error;
+    INST->state = ST_RUNNING;
+    fmi2Status s = evaluate(INST);
+    return s == fmi2Error ? fmi2Error : fmi2OK;
+}
+fmi2Status fmi2Terminate(fmi2Component c) { if (!c) return fmi2Error; INST->state = ST_TERMINATED; return fmi2OK; }
+fmi2Status fmi2Reset(fmi2Component c) {
+    if (!c) return fmi2Error;
+    sm_default_model(&INST->m);
+    for (int i = 0; i < SM_N_INPUTS; i++) INST->in[i] = sm_input_start[i];
+    INST->dirty = 1;
+    INST->state = ST_INSTANTIATED;
+    return fmi2OK;
+}
+
+/* ---- values ------------------------------------------------------------------------------------ */
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
+    if (!c) return fmi2Error;
+    if (nvr > 0 && (!vr || !value)) return fmi2Error;
+    fmi2Status worst = fmi2OK;
+    for (size_t i = 0; i < nvr; i++) {
+        fmi2ValueReference r = vr[i];
+        if (r < SM_N_INPUTS) value[i] = INST->in[r];
+        else if (r < SM_N_INPUTS + SM_N_OUTPUTS) {
+            fmi2Status s = evaluate(INST);
+            if (s > worst) worst = s;
+            value[i] = INST->out[r - SM_N_INPUTS];
+        } else {
+            double *p = param_slot(INST, r);
+            if (!p) { logf_(INST, fmi2Error, "logStatusError", "fmi2GetReal: unknown value reference %u", r); return fmi2Error; }
+            value[i] = *p;
+        }
+    }
+    return worst;
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
+    if (!c) return fmi2Error;
+    if (nvr > 0 && (!vr || !value)) return fmi2Error;
+    for (size_t i = 0; i < nvr; i++) {
+        fmi2ValueReference r = vr[i];
+        if (r < SM_N_INPUTS) INST->in[r] = value[i];
+        else if (r < SM_N_INPUTS + SM_N_OUTPUTS) {
+            logf_(INST, fmi2Error, "logStatusError", "fmi2SetReal: %u is an output", r);
+            return fmi2Error;
+        } else {
+            double *p = param_slot(INST, r);
+            if (!p) { logf_(INST, fmi2Error, "logStatusError", "fmi2SetReal: unknown value reference %u", r); return fmi2Error; }
+            if (r == SM_VR_TORQUE_SCALE && INST->state != ST_INSTANTIATED && INST->state != ST_INIT) {
+                logf_(INST, fmi2Error, "logStatusError", "torque_scale is fixed after initialization");
+                return fmi2Error;
+            }
+            if (!isfinite(value[i])) {
+                logf_(INST, fmi2Error, "logStatusError", "parameter %u = %g is not finite", r, value[i]);
+                return fmi2Error;
+            }
+            *p = value[i];
+        }
+        INST->dirty = 1;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) { (void)vr; (void)v; if (n == 0) return fmi2OK; NOT_SUPPORTED("fmi2GetInteger (no Integer variables)"); }
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) { (void)vr; (void)v; if (n == 0) return fmi2OK; NOT_SUPPORTED("fmi2GetBoolean (no Boolean variables)"); }
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) { (void)vr; (void)v; if (n == 0) return fmi2OK; NOT_SUPPORTED("fmi2GetString (no String variables)"); }
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) { (void)vr; (void)v; if (n == 0) return fmi2OK; NOT_SUPPORTED("fmi2SetInteger (no Integer variables)"); }
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]) { (void)vr; (void)v; if (n == 0) return fmi2OK; NOT_SUPPORTED("fmi2SetBoolean (no Boolean variables)"); }
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) { (void)vr; (void)v; if (n == 0) return fmi2OK; NOT_SUPPORTED("fmi2SetString (no String variables)"); }
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; NOT_SUPPORTED("fmi2GetFMUstate"); }
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { (void)s; NOT_SUPPORTED("fmi2SetFMUstate"); }
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; NOT_SUPPORTED("fmi2FreeFMUstate"); }
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n) { (void)s; (void)n; NOT_SUPPORTED("fmi2SerializedFMUstateSize"); }
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) { (void)s; (void)b; (void)n; NOT_SUPPORTED("fmi2SerializeFMUstate"); }
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s) { (void)b; (void)n; (void)s; NOT_SUPPORTED("fmi2DeSerializeFMUstate"); }
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference z[],
+                                        size_t nz, const fmi2Real dv[], fmi2Real dz[]) {
+    (void)u; (void)nu; (void)z; (void)nz; (void)dv; (void)dz; NOT_SUPPORTED("fmi2GetDirectionalDerivative");
+}
+
+/* ---- Model Exchange (no states, no event indicators) ------------------------------------------- */
+fmi2Status fmi2EnterEventMode(fmi2Component c) { return c ? fmi2OK : fmi2Error; }
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *e) {
+    if (!c || !e) return fmi2Error;
+    e->newDiscreteStatesNeeded = fmi2False;
+    e->terminateSimulation = fmi2False;
+    e->nominalsOfContinuousStatesChanged = fmi2False;
+    e->valuesOfContinuousStatesChanged = fmi2False;
+    e->nextEventTimeDefined = fmi2False;
+    e->nextEventTime = 0.0;
+    return fmi2OK;
+}
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { return c ? fmi2OK : fmi2Error; }
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noPrior, fmi2Boolean *enter, fmi2Boolean *term) {
+    (void)noPrior;
+    if (!c) return fmi2Error;
+    if (enter) *enter = fmi2False;
+    if (term) *term = fmi2False;
+    return fmi2OK;
+}
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real t) { if (!c) return fmi2Error; INST->time = t; return fmi2OK; }
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) { (void)x; return c && nx == 0 ? fmi2OK : fmi2Error; }
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t nx) { (void)dx; return c && nx == 0 ? fmi2OK : fmi2Error; }
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real z[], size_t nz) { (void)z; return c && nz == 0 ? fmi2OK : fmi2Error; }
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) { (void)x; return c && nx == 0 ? fmi2OK : fmi2Error; }
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) { (void)x; return c && nx == 0 ? fmi2OK : fmi2Error; }
+
+/* ---- Co-Simulation ------------------------------------------------------------------------------- */
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], const fmi2Real v[]) {
+    (void)vr; (void)n; (void)o; (void)v; NOT_SUPPORTED("fmi2SetRealInputDerivatives");
+}
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], fmi2Real v[]) {
+    (void)vr; (void)n; (void)o; (void)v; NOT_SUPPORTED("fmi2GetRealOutputDerivatives");
+}
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior) {
+    (void)noPrior;
+    if (!c) return fmi2Error;
+    if (!(h >= 0)) { logf_(INST, fmi2Error, "logStatusError", "fmi2DoStep: step size %g is negative", h); return fmi2Error; }
+    INST->time = t + h;
+    fmi2Status s = evaluate(INST);
+    return s;
+}
+fmi2Status fmi2CancelStep(fmi2Component c) { NOT_SUPPORTED("fmi2CancelStep"); }
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) { (void)k; (void)v; NOT_SUPPORTED("fmi2GetStatus"); }
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) {
+    if (!c) return fmi2Error;
+    if (k == fmi2LastSuccessfulTime && v) { *v = INST->time; return fmi2OK; }
+    NOT_SUPPORTED("fmi2GetRealStatus");
+}
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v) { (void)k; (void)v; NOT_SUPPORTED("fmi2GetIntegerStatus"); }
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) {
+    if (!c) return fmi2Error;
+    if (k == fmi2Terminated && v) { *v = fmi2False; return fmi2OK; }
+    NOT_SUPPORTED("fmi2GetBooleanStatus");
+}
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v) { (void)k; (void)v; NOT_SUPPORTED("fmi2GetStringStatus"); }
