@@ -13,6 +13,7 @@ from stiffmill.core.errors import StiffmillError
 EXAMPLES = """examples:
   stiffmill plan examples/square/square.aml --out out/square
   stiffmill inspect examples/square/square.aml
+  stiffmill fmu examples/square/square.aml -o kr270_compliance.fmu --fmi 2
   stiffmill plan examples/square/task.json --out out/square
   stiffmill plan examples/square/task.json --out out/trrt --planner trrt --seed 7
   stiffmill demo examples/square/task.json
@@ -214,6 +215,17 @@ def cmd_request(args) -> int:
     return 0
 
 
+def cmd_fmu(args) -> int:
+    from stiffmill.adapters.fmu_build import build_fmu
+
+    tf = _load(args.task, args.torque_unit)
+    path = build_fmu(tf.task.resource, args.out, fmi=args.fmi)
+    res = tf.task.resource
+    print(f"wrote {path}: FMI {args.fmi}.0 Model Exchange + Co-Simulation, {res.robot.name} with tool "
+          f"{res.tool.name}, compliance read in {res.compliance.torque_unit}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="stiffmill", description="Stiffness-optimal motion for robotic milling.",
                                 epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -257,6 +269,13 @@ def build_parser() -> argparse.ArgumentParser:
     rq.add_argument("--torque-unit", choices=["N.m", "N.mm"])
     rq.add_argument("--timeout", type=float, default=120.0, help="seconds to wait for the plan (default 120)")
     rq.set_defaults(func=cmd_request)
+
+    fm = sub.add_parser("fmu", help="package the project's robot compliance model as an FMU (C, no Python inside)")
+    fm.add_argument("task", help="an AML project (.aml) or a stiffmill task (.json)")
+    fm.add_argument("-o", "--out", required=True, help="the .fmu file to write")
+    fm.add_argument("--fmi", type=int, choices=[2, 3], default=2, help="FMI version (default 2)")
+    fm.add_argument("--torque-unit", choices=["N.m", "N.mm"], help="reading of the compliance tables")
+    fm.set_defaults(func=cmd_fmu)
 
     ins = sub.add_parser("inspect", help="print the PPR structure of any CAEX/AML file")
     ins.add_argument("file")

@@ -1,0 +1,219 @@
+"""The compliance FMU: valid, simulated by fmpy (ME and CS, FMI 2 and 3), equal to core, run by libcosim."""
+from __future__ import annotations
+
+import ctypes
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from stiffmill.adapters.fmu_build import build_fmu
+from stiffmill.core.compliance import joint_deflections
+from stiffmill.core.errors import FmuBuildError
+from stiffmill.core.robot import tcp_pose
+from stiffmill.core.statics import joint_torques
+
+INPUTS = [f"q{i}" for i in range(1, 7)] + ["Fx", "Fy", "Fz"]
+OUTPUTS = [f"tau{i}" for i in range(1, 7)] + [f"dq{i}" for i in range(1, 7)] + ["dx", "dy", "dz", "deviation"]
+
+
+def core_outputs(resource, q, f):
+    """The same quantities from stiffmill.core, vectorised: (N, 16)."""
+    tau = joint_torques(resource, q, f)
+    dq = joint_deflections(resource.compliance, tau)
+    x0 = tcp_pose(resource.robot, resource.tool, q)[..., :3, 3]
+    x1 = tcp_pose(resource.robot, resource.tool, q + dq)[..., :3, 3]
+    d = x1 - x0
+    return np.concatenate([tau, dq, d, np.linalg.norm(d, axis=-1, keepdims=True)], axis=-1)
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory, resource):
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler on this machine")
+    d = tmp_path_factory.mktemp("fmu")
+    return {2: build_fmu(resource, d / "c2.fmu", 2), 3: build_fmu(resource, d / "c3.fmu", 3)}
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_fmpy_validate_finds_no_problems(fmus, fmi):
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(fmus[fmi])) == []
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_fmu_manipulation_toolbox_check(fmus, fmi):
+    tool = shutil.which("fmutool") or str(__import__("pathlib").Path(sys.executable).with_name("fmutool"))
+    if not __import__("os").path.exists(tool):
+        pytest.skip("fmutool (fmu-manipulation-toolbox) is not installed")
+    r = subprocess.run([tool, "-input", str(fmus[fmi]), "-check"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "semantic error" in (r.stdout + r.stderr) and "compliant" in (r.stdout + r.stderr)
+
+
+def _input_table(resource, rng, n=8, seg=0.1):
+    kin = resource.robot.kinematics
+    q = rng.uniform(kin.lower * 0.9, kin.upper * 0.9, size=(n, 6))
+    f = rng.normal(0, 200, size=(n, 3))
+    rows = []
+    for i in range(n):  # piecewise-constant segments
+        rows.append((i * seg, *q[i], *f[i]))
+        rows.append(((i + 1) * seg - 1e-9, *q[i], *f[i]))
+    dtype = [("time", float)] + [(n_, float) for n_ in INPUTS]
+    return np.array(rows, dtype=dtype), q, f, seg
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("kind", ["ModelExchange", "CoSimulation"])
+def test_fmpy_simulates_both_interfaces_with_an_input_table(fmus, resource, rng, fmi, kind):
+    from fmpy import simulate_fmu
+
+    table, q, f, seg = _input_table(resource, rng)
+    res = simulate_fmu(str(fmus[fmi]), fmi_type=kind, start_time=0.0, stop_time=len(q) * seg, step_size=0.01,
+                       output_interval=0.01, input=table, output=OUTPUTS)
+    ref = core_outputs(resource, q, f)
+    # compare in the middle of each segment, where inputs have been constant for several steps
+    for i in range(len(q)):
+        t = (i + 0.5) * seg
+        row = res[np.argmin(np.abs(res["time"] - t))]
+        got = np.array([row[n] for n in OUTPUTS])
+        np.testing.assert_allclose(got, ref[i], rtol=1e-9, atol=1e-14)
+
+
+def _slave(fmu_path, fmi, logs):
+    from fmpy import extract, read_model_description
+
+    md = read_model_description(str(fmu_path))
+    unzip = extract(str(fmu_path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    if fmi == 2:
+        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.fmi1 import calloc, free
+        from fmpy.logging import addLoggerProxy
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: logs.append((status, msg.decode())))
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(ctypes.byref(cb))
+        s = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="t")
+        s.instantiate(callbacks=cb)
+        s._keep = cb
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        return s, vr, s.setReal, s.getReal
+    from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
+
+    cbk = fmi3LogMessageCallback(lambda env, status, cat, msg: logs.append((status, msg.decode())))
+    s = FMU3Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="t")
+    s.instantiate(logMessage=cbk)
+    s._keep = cbk
+    s.enterInitializationMode(startTime=0.0)
+    s.exitInitializationMode()
+    return s, vr, s.setFloat64, s.getFloat64
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_outputs_equal_core_on_1000_random_states(fmus, resource, rng, fmi):
+    logs = []
+    s, vr, set_, get = _slave(fmus[fmi], fmi, logs)
+    kin = resource.robot.kinematics
+    q = rng.uniform(kin.lower, kin.upper, size=(1000, 6))
+    f = rng.normal(0.0, 500.0, size=(1000, 3))
+    ins = [vr[n] for n in INPUTS]
+    outs = [vr[n] for n in OUTPUTS]
+    got = np.empty((1000, 16))
+    for i in range(1000):
+        set_(ins, list(q[i]) + list(f[i]))
+        got[i] = get(outs)
+    np.testing.assert_allclose(got, core_outputs(resource, q, f), rtol=1e-9, atol=1e-14)
+    # the compliance coefficients are tunable parameters: the FMU follows them
+    from dataclasses import replace
+
+    set_([vr["S_h_4"]], [0.0])
+    set_(ins, list(q[0]) + list(f[0]))
+    coeffs = resource.compliance.coefficients.copy()
+    coeffs[3, 7] = 0.0
+    changed = replace(resource, compliance=replace(resource.compliance, coefficients=coeffs))
+    np.testing.assert_allclose(get(outs), core_outputs(changed, q[:1], f[:1])[0], rtol=1e-9, atol=1e-14)
+    s.terminate()
+    s.freeInstance()
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_bad_inputs_give_a_status_and_a_message_not_a_crash(fmus, fmi):
+    from fmpy.fmi1 import FMICallException
+
+    logs = []
+    s, vr, set_, get = _slave(fmus[fmi], fmi, logs)
+    ins = [vr[n] for n in INPUTS]
+    outs = [vr[n] for n in OUTPUTS]
+    set_(ins, [0.0, -1.0, 1.0, 0.0, 0.5, 0.0, 0.0, 0.0, float("nan")])
+    with pytest.raises(FMICallException) as exc:
+        get(outs)
+    assert exc.value.status == 3  # fmi2Error / fmi3Error
+    assert any("Fz = nan is not finite" in m for _, m in logs)
+    # a joint beyond its limit still gives outputs, with a warning
+    logs.clear()
+    set_(ins, [0.0, 0.5, 1.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0])  # A2 = +0.5 rad, beyond its upper limit -5 deg
+    values = get(outs)  # fmpy lets warnings pass
+    assert np.all(np.isfinite(values))
+    assert any(st == 1 and "q2 = 0.5 rad is outside the joint range" in m for st, m in logs)
+    # and the instance still works
+    set_(ins, [0.0, -1.0, 1.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0])
+    assert np.all(np.isfinite(get(outs)))
+    s.terminate()
+    s.freeInstance()
+
+
+def test_libcosim_loads_and_runs_the_fmi2_fmu(fmus, resource):
+    libcosim = pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    assert libcosim
+    log_output_level(CosimLogLevel.WARNING)
+    ex = CosimExecution.from_step_size(step_size=int(1e7))  # 10 ms, in ns
+    idx = ex.add_local_slave(local_slave=CosimLocalSlave(fmu_path=str(fmus[2]), instance_name="robot"))
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(observer=obs)
+    names = {(v.name.decode() if isinstance(v.name, bytes) else v.name): v.reference for v in ex.slave_variables(idx)}
+    q = np.array([0.2, -1.2, 1.4, 0.3, 0.9, -0.4])
+    for i, x in enumerate(q):
+        ex.real_initial_value(idx, names[f"q{i + 1}"], float(x))
+    ex.real_initial_value(idx, names["Fx"], -142.5)
+    for _ in range(5):
+        assert ex.step()
+    got = obs.last_real_values(idx, [names[n] for n in OUTPUTS])
+    np.testing.assert_allclose(got, core_outputs(resource, q, np.array([-142.5, 0, 0])), rtol=1e-9, atol=1e-14)
+
+
+def test_no_compiler_is_a_clear_error(resource, tmp_path, monkeypatch):
+    import stiffmill.adapters.fmu_build as fb
+
+    monkeypatch.setattr(fb.shutil, "which", lambda name: None)
+    with pytest.raises(FmuBuildError, match="no C compiler"):
+        build_fmu(resource, tmp_path / "x.fmu")
+    assert not (tmp_path / "x.fmu").exists()
+
+
+def test_cli_writes_the_fmu(tmp_path):
+    from pathlib import Path
+
+    project = Path(__file__).resolve().parents[2] / "examples" / "square" / "square.aml"
+    out = tmp_path / "kr270.fmu"
+    r = subprocess.run([sys.executable, "-m", "stiffmill.plugin.cli", "fmu", str(project), "-o", str(out), "--fmi", "3"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    import zipfile
+
+    names = zipfile.ZipFile(out).namelist()
+    assert "binaries/x86_64-linux/stiffmill_compliance.so" in names and "sources/buildDescription.xml" in names
+    assert {"sources/compliance_model.c", "sources/fmi3_glue.c", "sources/model_data.h"} <= set(names)
