@@ -40,7 +40,7 @@ def start(workers: int):
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
         try:
-            client = PlannerClient(zenoh_config("peer", [], [ep]), discovery_s=2.0)
+            client = PlannerClient(zenoh_config("client", [], [ep]), discovery_s=2.0)
         except Exception:
             time.sleep(0.3)
             continue

@@ -185,7 +185,8 @@ def cmd_request(args) -> int:
     from stiffmill.plugin.client import PlannerClient
     from stiffmill.plugin.zconfig import DEFAULT_ENDPOINT, zenoh_config
 
-    cfg = zenoh_config("peer", [], args.connect or ([] if args.config else [DEFAULT_ENDPOINT]), args.config)
+    # client mode: it reaches the workers whether it connects to a service directly or through a router
+    cfg = zenoh_config("client", [], args.connect or ([] if args.config else [DEFAULT_ENDPOINT]), args.config)
     options = {"planner": args.planner, "objective": args.objective, "seed": args.seed,
                "time_limit_s": args.time_limit, "include_cost_map": True}
     if args.torque_unit:

@@ -37,7 +37,7 @@ class Service:
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.client = None
         deadline = time.monotonic() + 60
-        cfg = lambda: zenoh_config("peer", [], [self.endpoint])  # noqa: E731
+        cfg = lambda: zenoh_config("client", [], [self.endpoint])  # noqa: E731
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
                 raise RuntimeError(f"service exited: {self.proc.stdout.read()}")
@@ -214,3 +214,82 @@ def test_beyond_capacity_requests_get_busy():
         assert r1["error"].code == r2["error"].code == "CANCELLED"
     finally:
         assert svc.stop() == 0
+
+
+def test_a_request_over_its_timeout_answers_timeout(service):
+    t0 = time.monotonic()
+    with pytest.raises(ServiceError) as exc:
+        service.client.plan_file(PROJECT, dict(LONG, timeout_s=1.0), timeout_s=60)
+    assert exc.value.code == "TIMEOUT"
+    assert time.monotonic() - t0 < 10
+
+
+class Router:
+    def __init__(self):
+        self.endpoint = f"tcp/127.0.0.1:{_free_port()}"
+        self.proc = subprocess.Popen([sys.executable, "-m", "stiffmill.plugin.cli", "router", "--listen", self.endpoint],
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        line = self.proc.stdout.readline()
+        assert "router" in line, line
+
+    def stop(self):
+        self.proc.send_signal(signal.SIGTERM)
+        return self.proc.wait(20)
+
+
+def _serve_via(router: Router, workers: int = 1):
+    return subprocess.Popen([sys.executable, "-m", "stiffmill.plugin.cli", "serve", "--listen", f"tcp/127.0.0.1:{_free_port()}",
+                             "--connect", router.endpoint, "--workers", str(workers)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _client_via(router: Router, workers: int, seconds: float = 60):
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        client = PlannerClient(zenoh_config("client", [], [router.endpoint]), discovery_s=2.0)
+        if len(client.workers()) >= workers:
+            return client
+        client.close()
+        time.sleep(0.3)
+    raise AssertionError("workers did not appear behind the router")
+
+
+def test_workers_behind_a_router_and_a_retry_when_one_vanishes():
+    router = Router()
+    services = [_serve_via(router), _serve_via(router)]
+    client = None
+    try:
+        client = _client_via(router, 2)
+        doc, meta = client.plan_file(PROJECT, {"planner": "dp"}, timeout_s=60)
+        assert doc["summary"]["valid_motion"] and meta["worker"] in client.workers()
+        # kill the whole service that runs a request: the client gets no reply and asks the other one
+        seen = []
+        result = {}
+
+        def run():
+            result["value"] = client.plan_file(PROJECT, {"planner": "trrt", "trrt_restarts": 6}, timeout_s=120,
+                                               progress=seen.append, request_id="retry-1")
+
+        t = threading.Thread(target=run)
+        t.start()
+        first = _wait_for(seen, "cost_map")
+        victim = next(p for p in services if str(p.pid) in _children_of(first["pid"]))
+        victim.kill()
+        t.join(120)
+        assert not t.is_alive()
+        doc, meta = result["value"]
+        assert meta["worker"] != first["worker"] and doc["summary"]["valid_motion"]
+    finally:
+        if client is not None:
+            client.close()
+        for p in services:
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+                p.wait(20)
+        assert router.stop() == 0
+
+
+def _children_of(pid: int) -> str:
+    """The parent pid of a process (the service that owns a planning process), as text."""
+    with open(f"/proc/{pid}/stat") as f:
+        return f.read().rsplit(")", 1)[1].split()[1]
