@@ -132,6 +132,17 @@ def _esc(s: str) -> str:
     return s.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;")
 
 
+def _common_attrs(v: Variable) -> list[str]:
+    """Name, value reference, causality, variability and initial: the same in FMI 2 and 3."""
+    attrs = [f'name="{v.name}"', f'valueReference="{v.vr}"', f'causality="{v.causality}"',
+             f'variability="{v.variability if v.causality == "parameter" else "continuous"}"']
+    if v.causality == "output":
+        attrs.append('initial="calculated"')
+    elif v.causality == "parameter":
+        attrs.append('initial="exact"')
+    return attrs
+
+
 def model_description(resource: Resource, fmi: int, token: str, sources: list[str]) -> str:
     """``modelDescription.xml`` for FMI 2.0 or 3.0, from :func:`variables`."""
     vs = variables(resource)
@@ -147,11 +158,7 @@ def model_description(resource: Resource, fmi: int, token: str, sources: list[st
         common = 'canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"'
         rows = []
         for v in vs:
-            attrs = [f'name="{v.name}"', f'valueReference="{v.vr}"', f'causality="{v.causality}"', f'variability="{v.variability if v.causality == "parameter" else "continuous"}"']
-            if v.causality == "output":
-                attrs.append('initial="calculated"')
-            elif v.causality == "parameter":
-                attrs.append('initial="exact"')
+            attrs = _common_attrs(v)
             real = " ".join(([f'unit="{v.unit}"'] if v.unit else []) + ([f'start="{_g(v.start)}"'] if v.start is not None else []))
             rows.append(f'    <ScalarVariable {" ".join(attrs)} description="{_esc(v.description)}"><Real {real}/></ScalarVariable>')
         deps = " ".join(str(vs.index(v) + 1) for v in inputs)
@@ -185,12 +192,7 @@ def model_description(resource: Resource, fmi: int, token: str, sources: list[st
     common3 = 'canGetAndSetFMUState="false" canSerializeFMUState="false" providesDirectionalDerivatives="false"'
     rows = [f'    <Float64 name="time" valueReference="{len(vs)}" causality="independent" variability="continuous" description="simulation time"/>']
     for v in vs:
-        attrs = [f'name="{v.name}"', f'valueReference="{v.vr}"', f'causality="{v.causality}"',
-                 f'variability="{v.variability if v.causality == "parameter" else "continuous"}"']
-        if v.causality == "output":
-            attrs.append('initial="calculated"')
-        elif v.causality == "parameter":
-            attrs.append('initial="exact"')
+        attrs = _common_attrs(v)
         if v.unit:
             attrs.append(f'unit="{v.unit}"')
         if v.start is not None:
@@ -252,6 +254,9 @@ def build_fmu(resource: Resource, out_path: str | Path, fmi: int = 2, cc: str | 
     if fmi not in (2, 3):
         raise InputError("--fmi", fmi, "must be 2 or 3")
     compiler = find_compiler(cc)
+    if not (FMU_SOURCES / "compliance_model.c").is_file():
+        raise FmuBuildError(f"the FMU's C sources are not at {FMU_SOURCES}; build FMUs from a stiffmill source "
+                            "checkout (pip install -e .)")
     out = Path(out_path)
     token = _token(resource, fmi)
     glue = f"fmi{fmi}_glue.c"

@@ -126,3 +126,18 @@ void sm_default_model(SmModel *m) {
     static const SmModel defaults = SM_MODEL_DATA;
     *m = defaults;
 }
+
+double *sm_parameter(SmModel *m, unsigned int vr) {
+    if (vr >= SM_VR_GRAVITY && vr < SM_VR_GRAVITY + 3) return &m->gravity[vr - SM_VR_GRAVITY];
+    if (vr >= SM_VR_COEFF && vr < SM_VR_COEFF + 48) return &m->coeff[(vr - SM_VR_COEFF) / 8][(vr - SM_VR_COEFF) % 8];
+    if (vr >= SM_VR_SMIN && vr < SM_VR_SMIN + 6) return &m->s_min[vr - SM_VR_SMIN];
+    if (vr >= SM_VR_SMAX && vr < SM_VR_SMAX + 6) return &m->s_max[vr - SM_VR_SMAX];
+    if (vr == SM_VR_TORQUE_SCALE) return &m->torque_scale;
+    return NULL;
+}
+
+int sm_nonfinite_input(const double q[6], const double f[3]) {
+    for (int i = 0; i < 6; i++) if (!isfinite(q[i])) return i;
+    for (int i = 0; i < 3; i++) if (!isfinite(f[i])) return 6 + i;
+    return -1;
+}

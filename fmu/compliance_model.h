@@ -31,4 +31,10 @@ int sm_limit_violation(const SmModel *m, const double q[6]);
 
 void sm_default_model(SmModel *m);
 
+/* The tunable or fixed parameter with value reference vr (layout in model_data.h), or NULL. */
+double *sm_parameter(SmModel *m, unsigned int vr);
+
+/* Index of the first non-finite input of q (6) and f (3), numbered 0..8, or -1. */
+int sm_nonfinite_input(const double q[6], const double f[3]);
+
 #endif

@@ -40,26 +40,14 @@ static void logf_(Inst *c, fmi3Status st, const char *cat, const char *fmt, ...)
 #define INST ((Inst *)instance)
 #define NOT_SUPPORTED(fn) do { logf_(INST, fmi3Error, "logStatusError", fn " is not supported by this FMU"); return fmi3Error; } while (0)
 
-static double *param_slot(Inst *c, fmi3ValueReference vr) {
-    if (vr >= SM_VR_GRAVITY && vr < SM_VR_GRAVITY + 3) return &c->m.gravity[vr - SM_VR_GRAVITY];
-    if (vr >= SM_VR_COEFF && vr < SM_VR_COEFF + 48) return &c->m.coeff[(vr - SM_VR_COEFF) / 8][(vr - SM_VR_COEFF) % 8];
-    if (vr >= SM_VR_SMIN && vr < SM_VR_SMIN + 6) return &c->m.s_min[vr - SM_VR_SMIN];
-    if (vr >= SM_VR_SMAX && vr < SM_VR_SMAX + 6) return &c->m.s_max[vr - SM_VR_SMAX];
-    if (vr == SM_VR_TORQUE_SCALE) return &c->m.torque_scale;
-    return NULL;
-}
-
 static fmi3Status evaluate(Inst *c) {
     if (!c->dirty) return c->eval_status;
     double *q = c->in, *f = c->in + 6, *o = c->out, norm;
     c->dirty = 0;
     if (sm_evaluate(&c->m, q, f, o, o + 6, o + 12, &norm) != 0) {
         for (int i = 0; i < SM_N_OUTPUTS; i++) o[i] = NAN;
-        for (int i = 0; i < SM_N_INPUTS; i++)
-            if (!isfinite(c->in[i])) {
-                logf_(c, fmi3Error, "logStatusError", "input %s = %g is not finite; outputs are NaN", sm_input_names[i], c->in[i]);
-                break;
-            }
+        int i = sm_nonfinite_input(q, f);
+        logf_(c, fmi3Error, "logStatusError", "input %s = %g is not finite; outputs are NaN", sm_input_names[i], c->in[i]);
         return c->eval_status = fmi3Error;
     }
     o[15] = norm;
@@ -161,7 +149,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
             if (s > worst) worst = s;
             v[i] = INST->out[r - SM_N_INPUTS];
         } else {
-            double *p = param_slot(INST, r);
+            double *p = sm_parameter(&INST->m, r);
             if (!p) { logf_(INST, fmi3Error, "logStatusError", "fmi3GetFloat64: unknown value reference %u", r); return fmi3Error; }
             v[i] = *p;
         }
@@ -178,7 +166,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
             logf_(INST, fmi3Error, "logStatusError", "fmi3SetFloat64: %u cannot be set", r);
             return fmi3Error;
         } else {
-            double *p = param_slot(INST, r);
+            double *p = sm_parameter(&INST->m, r);
             if (!p) { logf_(INST, fmi3Error, "logStatusError", "fmi3SetFloat64: unknown value reference %u", r); return fmi3Error; }
             if (r == SM_VR_TORQUE_SCALE && INST->state != ST_INSTANTIATED && INST->state != ST_INIT) {
                 logf_(INST, fmi3Error, "logStatusError", "torque_scale is fixed after initialization");

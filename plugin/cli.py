@@ -140,18 +140,24 @@ def format_plan_summary(plan) -> str:
     return "\n".join(lines)
 
 
-def cmd_serve(args) -> int:
+def _stop_event():
+    """An event set by SIGINT or SIGTERM."""
     import signal
     import threading
 
+    done = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: done.set())
+    return done
+
+
+def cmd_serve(args) -> int:
     from stiffmill.plugin.service import PlannerService
     from stiffmill.plugin.zconfig import DEFAULT_ENDPOINT, zenoh_config
 
     listen = args.listen or ([] if args.config else [DEFAULT_ENDPOINT])
     cfg = zenoh_config("peer", listen, args.connect or [], args.config)
-    done = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: done.set())
+    done = _stop_event()
     with PlannerService(cfg, workers=args.workers, queue_size=args.queue) as svc:
         ids = ", ".join(w.id for w in svc.workers)
         print(f"stiffmill planner service on {', '.join(listen) or '(config)'}: workers {ids}; "
@@ -162,18 +168,13 @@ def cmd_serve(args) -> int:
 
 
 def cmd_router(args) -> int:
-    import signal
-    import threading
-
     import zenoh
 
     from stiffmill.plugin.zconfig import DEFAULT_ENDPOINT, zenoh_config
 
     listen = args.listen or ([] if args.config else [DEFAULT_ENDPOINT])
     cfg = zenoh_config("router", listen, args.connect or [], args.config)
-    done = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: done.set())
+    done = _stop_event()
     with zenoh.open(cfg):
         print(f"stiffmill Zenoh router on {', '.join(listen) or '(config)'}", flush=True)
         done.wait()
