@@ -217,3 +217,30 @@ def test_cli_writes_the_fmu(tmp_path):
     names = zipfile.ZipFile(out).namelist()
     assert "binaries/x86_64-linux/stiffmill_compliance.so" in names and "sources/buildDescription.xml" in names
     assert {"sources/compliance_model.c", "sources/fmi3_glue.c", "sources/model_data.h"} <= set(names)
+
+
+@pytest.mark.parametrize("fmi, platform", [(2, "linux64"), (3, "x86_64-linux")])
+def test_only_fmi_symbols_are_exported_and_the_token_is_stable(fmus, resource, tmp_path, fmi, platform):
+    import zipfile
+
+    nm = shutil.which("nm")
+    if nm is None:
+        pytest.skip("nm (binutils) is not installed")
+    with zipfile.ZipFile(fmus[fmi]) as zf:
+        so = tmp_path / "m.so"
+        so.write_bytes(zf.read(f"binaries/{platform}/stiffmill_compliance.so"))
+        md = zf.read("modelDescription.xml").decode()
+    r = subprocess.run([nm, "-D", "--defined-only", str(so)], capture_output=True, text=True, check=True)
+    names = [line.split()[-1] for line in r.stdout.splitlines() if line.strip()]
+    assert names and all(n.startswith(f"fmi{fmi}") for n in names), [n for n in names if not n.startswith("fmi")]
+    # the same model gives the same identity; another model another one
+    again = build_fmu(resource, tmp_path / "again.fmu", fmi)
+    with zipfile.ZipFile(again) as zf:
+        assert zf.read("modelDescription.xml").decode() == md
+    from dataclasses import replace
+
+    other = replace(resource, tool=replace(resource.tool, mass_kg=41.0))
+    with zipfile.ZipFile(build_fmu(other, tmp_path / "other.fmu", fmi)) as zf:
+        key = "guid=" if fmi == 2 else "instantiationToken="
+        token = lambda text: text.split(key, 1)[1].split('"')[1]  # noqa: E731
+        assert token(zf.read("modelDescription.xml").decode()) != token(md)
