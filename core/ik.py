@@ -158,7 +158,7 @@ def inverse_kinematics(robot: Robot, flange, status: int | None = None):
     elbow_up = ((st >> 1) & 1).astype(bool)
     flip = ((st >> 2) & 1).astype(bool)
     # A5 = s5 (t5 + o5): the flipped branch has t5 <= 0, i.e. A5 <= 0 when s5 = +1
-    if opw.signs[4] * 1 < 0:
+    if opw.signs[4] < 0:
         flip = ~flip
     theta, reach = _solve(opw, r, p, overhead, elbow_up, flip)
     q = _wrap(_theta_to_q(opw, theta))

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stiffmill.core.errors import StiffmillError
+from stiffmill.core.errors import InputError, StiffmillError
 
 EXAMPLES = """examples:
   stiffmill plan examples/square/square.aml --out out/square
@@ -33,6 +33,15 @@ def _load(path: str, torque_unit: str | None):
 
         imp = import_aml(path)
         tf = TaskFile(imp.task, imp.configuration, imp.source)
+    elif path.lower().endswith((".amlx", ".zip")):  # a zipped project (AML container)
+        from stiffmill.plugin.protocol import ENCODING_ZIP, load_project
+
+        try:
+            data = Path(path).read_bytes()
+        except OSError as exc:
+            raise InputError(path, None, f"cannot be read: {exc.strerror}") from None
+        task, cfg = load_project(data, ENCODING_ZIP)
+        tf = TaskFile(task, cfg, path)
     else:
         tf = load_task(path)
     if torque_unit:
@@ -234,7 +243,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     def common(sp):
-        sp.add_argument("task", help="task file: an AML project (.aml) or a stiffmill task (.json)")
+        sp.add_argument("task", help="task file: an AML project (.aml, or zipped as .amlx/.zip) or a stiffmill task (.json)")
         sp.add_argument("--torque-unit", choices=["N.m", "N.mm"], help="reading of the compliance tables")
         sp.add_argument("--configuration", type=int, choices=range(8), metavar="0..7",
                         help="KUKA Status of the IK branch (default: the task's)")

@@ -117,3 +117,20 @@ def test_inspect_command(tmp_path):
     bad.write_text("<CAEXFile><oops></CAEXFile>")
     r = _run("inspect", str(bad))
     assert r.returncode == 2 and "not well-formed" in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_plan_a_zipped_project(tmp_path):
+    from pathlib import Path
+
+    from stiffmill.plugin.protocol import zip_project
+
+    project = Path(__file__).resolve().parents[2] / "examples" / "square" / "square.aml"
+    amlx = tmp_path / "square.amlx"
+    amlx.write_bytes(zip_project(project))
+    r = _run("plan", str(amlx), "--out", str(tmp_path / "out"), "--objective", "max")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "out" / "square.src").is_file()
+    bad = tmp_path / "bad.amlx"
+    bad.write_bytes(b"PK\x03\x04 not really a zip")
+    r = _run("plan", str(bad), "--out", str(tmp_path / "out2"))
+    assert r.returncode == 2 and "not a zip archive" in r.stderr
