@@ -43,7 +43,7 @@ from stiffmill.core.resource import Resource
 from stiffmill.core.robot import LinkMasses, OpwParameters, Robot, Tool, kinematics_from_urdf
 from stiffmill.core.task import MillingTask
 
-from .caex import MAX_BYTES, Attr, CaexDocument, Element, Interface, parse_caex
+from .caex import MAX_BYTES, Attr, CaexDocument, Element, Interface, parse_caex, read_xml
 from .errors import AmlError, Problem
 from .process_xml import read_process_xml
 from .units import to_si
@@ -354,7 +354,11 @@ def _resource(r: _Reader, e: Element, files: dict):
     if urdf_path is not None:
         files["urdf"] = urdf_path
         flange = r.text(robot_el, "FlangeLink", required=False, default="tool0")
-        kin = r.core(robot_el, lambda: kinematics_from_urdf(urdf_path.read_text(encoding="utf-8"), flange))
+        try:
+            read_xml(urdf_path, "URDF files")  # the same hardened parse first: no DTD, no entities
+            kin = r.core(robot_el, lambda: kinematics_from_urdf(urdf_path.read_text(encoding="utf-8"), flange))
+        except AmlError as exc:
+            r.problems += exc.problems
     opw_a = r.attr(robot_el, "OPW")
     opw = None
     if opw_a is not None:

@@ -200,3 +200,15 @@ def test_process_attributes_without_a_listing_file(project, tmp_path):
     assert not (tmp_path / "inline_process.xml").exists()
     assert_same_task(import_aml(out).task, task)
     assert replace(task, name="x").name == "x"
+
+
+def test_a_urdf_with_entities_is_refused(project, tmp_path):
+    aml = _copy_project(project, tmp_path)
+    urdf = tmp_path / "square_robot.urdf"
+    text = urdf.read_text().replace("<?xml version='1.0' encoding='UTF-8'?>",
+                                    '<?xml version="1.0"?><!DOCTYPE r [<!ENTITY x SYSTEM "file:///etc/passwd">]>')
+    assert "DOCTYPE" in text
+    urdf.write_text(text)
+    with pytest.raises(AmlError, match="document type declaration") as exc:
+        import_aml(aml)
+    assert exc.value.problems[0].file == str(urdf)
