@@ -184,7 +184,7 @@ def cmd_router(args) -> int:
     listen = args.listen or ([] if args.config else [DEFAULT_ENDPOINT])
     cfg = zenoh_config("router", listen, args.connect or [], args.config)
     done = _stop_event()
-    with zenoh.open(cfg):
+    with zenoh.open(cfg):  # cfg: zenoh_config -- loopback only, multicast and gossip scouting off
         print(f"stiffmill Zenoh router on {', '.join(listen) or '(config)'}", flush=True)
         done.wait()
     return 0

@@ -25,6 +25,8 @@ class PlannerClient:
         import zenoh
 
         self.keys = keys(prefix)
+        # config comes from plugin/zconfig.zenoh_config: loopback only, multicast and gossip scouting off
+        # (or the user's own file)
         self.session = zenoh.open(config)
         self._workers: dict[str, int] = {}
         self._lock = threading.Lock()

@@ -174,6 +174,8 @@ class PlannerService:
 
         for w in self.workers:
             w.spawn()
+        # self.config comes from plugin/zconfig.zenoh_config: loopback only, multicast and gossip scouting off
+        # (or the user's own file)
         self.session = zenoh.open(self.config)
         s = self.session
         self._declared.append(s.declare_queryable(self.keys["plan"], lambda q: self.inbox.put((None, q)), complete=True))
