@@ -132,6 +132,13 @@ def _esc(s: str) -> str:
     return s.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;")
 
 
+def _units_variables(units: str, rows: list[str]) -> str:
+    """UnitDefinitions, DefaultExperiment and ModelVariables: the same shape in FMI 2 and 3."""
+    return (f"  <UnitDefinitions>\n{units}\n  </UnitDefinitions>\n"
+            '  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.01"/>\n'
+            f"  <ModelVariables>\n{chr(10).join(rows)}\n  </ModelVariables>")
+
+
 def _common_attrs(v: Variable) -> list[str]:
     """Name, value reference, causality, variability and initial: the same in FMI 2 and 3."""
     attrs = [f'name="{v.name}"', f'valueReference="{v.vr}"', f'causality="{v.causality}"',
@@ -172,14 +179,7 @@ def model_description(resource: Resource, fmi: int, token: str, sources: list[st
   <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true" {common}>
     <SourceFiles>{files}</SourceFiles>
   </CoSimulation>
-  <UnitDefinitions>
-{units}
-  </UnitDefinitions>
-  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.01"/>
-  <ModelVariables>
-{chr(10).join(rows)}
-  </ModelVariables>
-  <ModelStructure>
+{_units_variables(units, rows)}  <ModelStructure>
     <Outputs>
 {outs}
     </Outputs>
@@ -206,14 +206,7 @@ def model_description(resource: Resource, fmi: int, token: str, sources: list[st
   generationTool="stiffmill 0.1.0" variableNamingConvention="flat">
   <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" {common3}/>
   <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true" {common3}/>
-  <UnitDefinitions>
-{units}
-  </UnitDefinitions>
-  <DefaultExperiment startTime="0" stopTime="1" stepSize="0.01"/>
-  <ModelVariables>
-{chr(10).join(rows)}
-  </ModelVariables>
-  <ModelStructure>
+{_units_variables(units, rows)}  <ModelStructure>
 {outs}
 {init}
   </ModelStructure>

@@ -63,10 +63,7 @@ class _Doc:
         return [float(x) for x in v]
 
 
-def _constraint(axis: str, doc: _Doc | None) -> FrameConstraint:
-    if doc is None:
-        return FrameConstraint(axis, "Range", 0.0, -3.141592653589793, 3.141592653589793) if axis == "A" \
-            else FrameConstraint(axis)
+def _constraint(axis: str, doc: _Doc) -> FrameConstraint:
     unit, conv = ("deg", deg_to_rad) if axis in ("A", "B", "C") else ("mm", mm_to_m)
     kind = doc.get("type", "Fixed")
     value = float(conv(doc.number(f"value_{unit}", 0.0)))
@@ -113,8 +110,8 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
         unknown = set(fc) - set(AXES)
         if unknown:
             raise InputError(f"{fc_doc.where}", sorted(unknown)[0], f"unknown axis; use {', '.join(AXES)}")
-        constraints = ProcessFrameConstraints(**{
-            a: _constraint(a, fc_doc.sub(a) if a in fc else None) for a in AXES})
+        # axes the file leaves out keep Listing 1's defaults (A a full-turn Range, the others Fixed at 0)
+        constraints = ProcessFrameConstraints(**{a: _constraint(a, fc_doc.sub(a)) for a in AXES if a in fc})
         process = ProcessModel(cutting, material(proc.get("material")), constraints,
                                tuple(proc.vector("force_direction", [-1.0, 0.0, 0.0])),
                                str(proc.get("teeth_engaged", "paper")))

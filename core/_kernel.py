@@ -49,10 +49,6 @@ def sub(a, b):
     return add(a, mul(-1.0, b))
 
 
-def const_matrix(m) -> list:
-    return [[float(m[r][c]) for c in range(3)] for r in range(3)]
-
-
 def const_vector(v) -> list:
     return [float(v[r]) for r in range(3)]
 

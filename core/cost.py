@@ -96,12 +96,17 @@ class CostMap:
 def tcp_frames(task: MillingTask, k, dalpha) -> np.ndarray:
     """Eq. (7): f(k, delta_alpha) = T_W^p(k) T_p^proc(delta_alpha), world frame; broadcast -> (..., 4, 4)."""
     k, da = np.broadcast_arrays(np.asarray(k, dtype=float), np.asarray(dalpha, dtype=float))
+    return task.product.frame(k) @ task.process.frame_constraints.process_frame(_check_dalpha(task, da))
+
+
+def _check_dalpha(task: MillingTask, dalpha) -> np.ndarray:
+    """delta_alpha as a finite array within the process bounds (Eq. 14), else an InputError."""
     lo, hi = task.process.frame_constraints.dalpha_bounds
-    da = finite_array("dalpha", da)
+    da = finite_array("dalpha", dalpha)
     if np.any(da < lo - 1e-12) or np.any(da > hi + 1e-12):
         bad = da[(da < lo - 1e-12) | (da > hi + 1e-12)].ravel()[0]
         raise InputError("dalpha", float(bad), f"outside the process bounds [{lo:.6g}, {hi:.6g}] rad")
-    return task.product.frame(k) @ task.process.frame_constraints.process_frame(da)
+    return da
 
 
 def _check_configuration(configuration) -> int:
@@ -133,9 +138,9 @@ def state_cost(task: MillingTask, k, dalpha, configuration: int, workers: int | 
     configuration = _check_configuration(configuration)
     k, da = np.broadcast_arrays(np.asarray(k, dtype=float), np.asarray(dalpha, dtype=float))
     k, da = k.ravel(), da.ravel()
-    tcp_frames(task, k[:0], da[:0])  # validate bounds once, before any work is split
-    finite_array("k", k)
-    finite_array("dalpha", da)
+    # check all input once, before the work is split over threads
+    _check_dalpha(task, da)
+    task.product.edge_index(k)
     n = k.size
     if n <= CHUNK_STATES:
         return _state_cost_flat(task, k, da, configuration)

@@ -50,8 +50,6 @@ def wrap_angle(a) -> np.ndarray:
     return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2 * np.pi)
 
 
-_wrap = wrap_angle
-
 
 def elbow_threshold(opw: OpwParameters) -> float:
     """A3 (rad) of the stretched arm, where KUKA Status bit 1 changes."""
@@ -161,7 +159,7 @@ def inverse_kinematics(robot: Robot, flange, status: int | None = None):
     if opw.signs[4] < 0:
         flip = ~flip
     theta, reach = _solve(opw, r, p, overhead, elbow_up, flip)
-    q = _wrap(_theta_to_q(opw, theta))
+    q = wrap_angle(_theta_to_q(opw, theta))
     return q, reach
 
 
@@ -181,7 +179,7 @@ def status_of(robot: Robot, q) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     opw = robot.opw
     bit0 = _wrist_x_in_a1(opw, q) < 0
-    bit1 = _wrap(q[..., 2] - elbow_threshold(opw)) >= 0
+    bit1 = wrap_angle(q[..., 2] - elbow_threshold(opw)) >= 0
     bit2 = q[..., 4] <= 0
     return bit0.astype(int) | (bit1.astype(int) << 1) | (bit2.astype(int) << 2)
 

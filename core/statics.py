@@ -25,7 +25,7 @@ from .errors import ShapeError
 from .resource import Resource
 from .robot import joint_frames
 
-__all__ = ["wrench_transform", "load_points", "tcp_in_joint6", "torques_soa", "joint_torques", "joint_torques_from_frames"]
+__all__ = ["wrench_transform", "tcp_in_joint6", "torques_soa", "joint_torques", "joint_torques_from_frames"]
 
 
 def wrench_transform(rotation_a_b, origin_b_in_a, wrench_b) -> np.ndarray:
@@ -38,19 +38,6 @@ def wrench_transform(rotation_a_b, origin_b_in_a, wrench_b) -> np.ndarray:
     f = (r @ w[..., :3, None])[..., 0]
     t = np.cross(v, f) + (r @ w[..., 3:, None])[..., 0]
     return np.concatenate([f, t], axis=-1)
-
-
-def load_points(resource: Resource, rot: np.ndarray, org: np.ndarray):
-    """Where the loads act, in the base frame, from joint frames (..., 6, 3, 3), (..., 6, 3).
-
-    Returns link centres of mass (..., 6, 3), end-effector centre of mass (..., 3), TCP (..., 3).
-    """
-    rots, orgs, n = _to_soa(rot, org)
-    coms, ee, tcp = _load_points_soa(resource, rots, orgs)
-    shape = org.shape[:-2]
-    return (_kernel.stack_vectors(coms, n).reshape(shape + (6, 3)),
-            _kernel.stack_vectors([ee], n).reshape(shape + (3,)),
-            _kernel.stack_vectors([tcp], n).reshape(shape + (3,)))
 
 
 def tcp_in_joint6(resource: Resource) -> np.ndarray:

@@ -1,5 +1,6 @@
 /* See compliance_model.h. Loops run over the 6 joints; everything is double precision. */
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "compliance_model.h"
@@ -140,4 +141,75 @@ int sm_nonfinite_input(const double q[6], const double f[3]) {
     for (int i = 0; i < 6; i++) if (!isfinite(q[i])) return i;
     for (int i = 0; i < 3; i++) if (!isfinite(f[i])) return 6 + i;
     return -1;
+}
+
+void sm_values_reset(SmValues *v) {
+    memset(v, 0, sizeof *v);
+    sm_default_model(&v->m);
+    for (int i = 0; i < SM_N_INPUTS; i++) v->in[i] = sm_input_start[i];
+    v->dirty = 1;
+}
+
+int sm_values_evaluate(SmValues *v, int *fresh) {
+    *fresh = v->dirty;
+    if (!v->dirty) return v->status;
+    double *q = v->in, *f = v->in + 6, *o = v->out, norm;
+    v->dirty = 0;
+    if (sm_evaluate(&v->m, q, f, o, o + 6, o + 12, &norm) != 0) {
+        for (int i = 0; i < SM_N_OUTPUTS; i++) o[i] = NAN;
+        int i = sm_nonfinite_input(q, f);
+        snprintf(v->message, sizeof v->message, "input %s = %g is not finite; outputs are NaN", sm_input_names[i], v->in[i]);
+        return v->status = SM_ERROR;
+    }
+    o[15] = norm;
+    int j = sm_limit_violation(&v->m, q);
+    if (j >= 0) {
+        snprintf(v->message, sizeof v->message, "input q%d = %g rad is outside the joint range [%g, %g] rad", j + 1, q[j],
+                 v->m.lower[j], v->m.upper[j]);
+        return v->status = SM_WARNING;
+    }
+    return v->status = SM_OK;
+}
+
+int sm_values_get(SmValues *v, unsigned int vr, double *value, int *fresh) {
+    *fresh = 0;
+    if (vr < SM_N_INPUTS) { *value = v->in[vr]; return SM_OK; }
+    if (vr < SM_N_INPUTS + SM_N_OUTPUTS) {
+        int s = sm_values_evaluate(v, fresh);
+        *value = v->out[vr - SM_N_INPUTS];
+        return s;
+    }
+    double *p = sm_parameter(&v->m, vr);
+    if (!p) {
+        snprintf(v->message, sizeof v->message, "unknown value reference %u", vr);
+        *fresh = 1;
+        return SM_ERROR;
+    }
+    *value = *p;
+    return SM_OK;
+}
+
+int sm_values_set(SmValues *v, unsigned int vr, double value) {
+    if (vr < SM_N_INPUTS) {
+        v->in[vr] = value;
+        v->dirty = 1;
+        return SM_OK;
+    }
+    double *p = vr < SM_N_INPUTS + SM_N_OUTPUTS ? NULL : sm_parameter(&v->m, vr);
+    if (!p) {
+        snprintf(v->message, sizeof v->message, "value reference %u is %s", vr,
+                 vr < SM_N_INPUTS + SM_N_OUTPUTS ? "an output and cannot be set" : "unknown");
+        return SM_ERROR;
+    }
+    if (vr == SM_VR_TORQUE_SCALE && v->fixed_locked) {
+        snprintf(v->message, sizeof v->message, "torque_scale is fixed after initialization");
+        return SM_ERROR;
+    }
+    if (!isfinite(value)) {
+        snprintf(v->message, sizeof v->message, "parameter %u = %g is not finite", vr, value);
+        return SM_ERROR;
+    }
+    *p = value;
+    v->dirty = 1;
+    return SM_OK;
 }

@@ -4,6 +4,8 @@
 #ifndef STIFFMILL_COMPLIANCE_MODEL_H
 #define STIFFMILL_COMPLIANCE_MODEL_H
 
+#include "model_data.h"
+
 typedef struct {
     /* kinematics: joint placement in its parent (row-major 4x4), joint axis in its own frame */
     double placement[6][16];
@@ -36,5 +38,25 @@ double *sm_parameter(SmModel *m, unsigned int vr);
 
 /* Index of the first non-finite input of q (6) and f (3), numbered 0..8, or -1. */
 int sm_nonfinite_input(const double q[6], const double f[3]);
+
+/* The variables of one FMU instance by value reference (layout in model_data.h), shared by the FMI 2 and
+ * FMI 3 glue. Outputs are computed when read after a change. Results: SM_OK, SM_WARNING or SM_ERROR, with
+ * the reason in `message` (the glue logs it when `fresh` says it is new). */
+enum { SM_OK = 0, SM_WARNING = 1, SM_ERROR = 2 };
+
+typedef struct {
+    SmModel m;
+    double in[SM_N_INPUTS];
+    double out[SM_N_OUTPUTS];
+    int dirty;
+    int status;
+    int fixed_locked; /* fixed parameters can no longer be set (after initialization) */
+    char message[256];
+} SmValues;
+
+void sm_values_reset(SmValues *v);
+int sm_values_get(SmValues *v, unsigned int vr, double *value, int *fresh);
+int sm_values_set(SmValues *v, unsigned int vr, double value);
+int sm_values_evaluate(SmValues *v, int *fresh);
 
 #endif

@@ -13,11 +13,7 @@
 typedef enum { ST_INSTANTIATED, ST_INIT, ST_RUNNING, ST_TERMINATED } State;
 
 typedef struct {
-    SmModel m;
-    double in[SM_N_INPUTS];
-    double out[SM_N_OUTPUTS];
-    int dirty;
-    fmi2Status eval_status;
+    SmValues v;
     fmi2CallbackFunctions cb;
     char *name;
     int logging;
@@ -40,24 +36,23 @@ static void logf_(Inst *c, fmi2Status st, const char *cat, const char *fmt, ...)
 #define INST ((Inst *)c)
 #define NOT_SUPPORTED(fn) do { logf_(INST, fmi2Error, "logStatusError", fn " is not supported by this FMU"); return fmi2Error; } while (0)
 
-static fmi2Status evaluate(Inst *c) {
-    if (!c->dirty) return c->eval_status;
-    double *q = c->in, *f = c->in + 6, *o = c->out, norm;
-    c->dirty = 0;
-    if (sm_evaluate(&c->m, q, f, o, o + 6, o + 12, &norm) != 0) {
-        for (int i = 0; i < SM_N_OUTPUTS; i++) o[i] = NAN;
-        int i = sm_nonfinite_input(q, f);
-        logf_(c, fmi2Error, "logStatusError", "input %s = %g is not finite; outputs are NaN", sm_input_names[i], c->in[i]);
-        return c->eval_status = fmi2Error;
+/* an SM_* result as a status, logging its reason when it is new */
+static fmi2Status status_of(Inst *c, int result, int fresh, const char *fn) {
+    if (result == SM_ERROR) {
+        if (fresh) logf_(c, fmi2Error, "logStatusError", "%s: %s", fn, c->v.message);
+        return fmi2Error;
     }
-    o[15] = norm;
-    int j = sm_limit_violation(&c->m, q);
-    if (j >= 0) {
-        logf_(c, fmi2Warning, "logStatusWarning", "input q%d = %g rad is outside the joint range [%g, %g] rad", j + 1,
-              q[j], c->m.lower[j], c->m.upper[j]);
-        return c->eval_status = fmi2Warning;
+    if (result == SM_WARNING) {
+        if (fresh) logf_(c, fmi2Warning, "logStatusWarning", "%s: %s", fn, c->v.message);
+        return fmi2Warning;
     }
-    return c->eval_status = fmi2OK;
+    return fmi2OK;
+}
+
+static fmi2Status evaluate(Inst *c, const char *fn) {
+    int fresh;
+    int r = sm_values_evaluate(&c->v, &fresh);
+    return status_of(c, r, fresh, fn);
 }
 
 /* ---- inquiry, life cycle --------------------------------------------------------------------- */
@@ -82,11 +77,11 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     }
     Inst *c = (Inst *)calloc(1, sizeof(Inst));
     if (!c) return NULL;
-    sm_default_model(&c->m);
-    for (int i = 0; i < SM_N_INPUTS; i++) c->in[i] = sm_input_start[i];
-    c->dirty = 1;
+    sm_values_reset(&c->v);
     c->cb = *cb;
-    c->name = strdup(name ? name : "stiffmill");
+    const char *n = name ? name : "stiffmill";
+    c->name = (char *)malloc(strlen(n) + 1);  /* not strdup: plain C99 */
+    if (c->name) memcpy(c->name, n, strlen(n) + 1);
     c->logging = loggingOn;
     c->type = type;
     c->state = ST_INSTANTIATED;
@@ -111,15 +106,13 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) { if (!c) return fmi2Err
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     if (!c) return fmi2Error;
     INST->state = ST_RUNNING;
-    fmi2Status s = evaluate(INST);
-    return s == fmi2Error ? fmi2Error : fmi2OK;
+    INST->v.fixed_locked = 1;
+    return evaluate(INST, "fmi2ExitInitializationMode") == fmi2Error ? fmi2Error : fmi2OK;
 }
 fmi2Status fmi2Terminate(fmi2Component c) { if (!c) return fmi2Error; INST->state = ST_TERMINATED; return fmi2OK; }
 fmi2Status fmi2Reset(fmi2Component c) {
     if (!c) return fmi2Error;
-    sm_default_model(&INST->m);
-    for (int i = 0; i < SM_N_INPUTS; i++) INST->in[i] = sm_input_start[i];
-    INST->dirty = 1;
+    sm_values_reset(&INST->v);
     INST->state = ST_INSTANTIATED;
     return fmi2OK;
 }
@@ -130,17 +123,10 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
     fmi2Status worst = fmi2OK;
     for (size_t i = 0; i < nvr; i++) {
-        fmi2ValueReference r = vr[i];
-        if (r < SM_N_INPUTS) value[i] = INST->in[r];
-        else if (r < SM_N_INPUTS + SM_N_OUTPUTS) {
-            fmi2Status s = evaluate(INST);
-            if (s > worst) worst = s;
-            value[i] = INST->out[r - SM_N_INPUTS];
-        } else {
-            double *p = sm_parameter(&INST->m, r);
-            if (!p) { logf_(INST, fmi2Error, "logStatusError", "fmi2GetReal: unknown value reference %u", r); return fmi2Error; }
-            value[i] = *p;
-        }
+        int fresh;
+        fmi2Status s = status_of(INST, sm_values_get(&INST->v, vr[i], &value[i], &fresh), fresh, "fmi2GetReal");
+        if (s == fmi2Error && vr[i] >= SM_N_INPUTS + SM_N_OUTPUTS) return s;
+        if (s > worst) worst = s;
     }
     return worst;
 }
@@ -149,25 +135,8 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     if (!c) return fmi2Error;
     if (nvr > 0 && (!vr || !value)) return fmi2Error;
     for (size_t i = 0; i < nvr; i++) {
-        fmi2ValueReference r = vr[i];
-        if (r < SM_N_INPUTS) INST->in[r] = value[i];
-        else if (r < SM_N_INPUTS + SM_N_OUTPUTS) {
-            logf_(INST, fmi2Error, "logStatusError", "fmi2SetReal: %u is an output", r);
-            return fmi2Error;
-        } else {
-            double *p = sm_parameter(&INST->m, r);
-            if (!p) { logf_(INST, fmi2Error, "logStatusError", "fmi2SetReal: unknown value reference %u", r); return fmi2Error; }
-            if (r == SM_VR_TORQUE_SCALE && INST->state != ST_INSTANTIATED && INST->state != ST_INIT) {
-                logf_(INST, fmi2Error, "logStatusError", "torque_scale is fixed after initialization");
-                return fmi2Error;
-            }
-            if (!isfinite(value[i])) {
-                logf_(INST, fmi2Error, "logStatusError", "parameter %u = %g is not finite", r, value[i]);
-                return fmi2Error;
-            }
-            *p = value[i];
-        }
-        INST->dirty = 1;
+        int r = sm_values_set(&INST->v, vr[i], value[i]);
+        if (r != SM_OK) return status_of(INST, r, 1, "fmi2SetReal");
     }
     return fmi2OK;
 }
@@ -229,8 +198,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPri
     if (!c) return fmi2Error;
     if (!(h >= 0)) { logf_(INST, fmi2Error, "logStatusError", "fmi2DoStep: step size %g is negative", h); return fmi2Error; }
     INST->time = t + h;
-    fmi2Status s = evaluate(INST);
-    return s;
+    return evaluate(INST, "fmi2DoStep");
 }
 fmi2Status fmi2CancelStep(fmi2Component c) { NOT_SUPPORTED("fmi2CancelStep"); }
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) { (void)k; (void)v; NOT_SUPPORTED("fmi2GetStatus"); }

@@ -12,11 +12,7 @@
 typedef enum { ST_INSTANTIATED, ST_INIT, ST_RUNNING, ST_TERMINATED } State;
 
 typedef struct {
-    SmModel m;
-    double in[SM_N_INPUTS];
-    double out[SM_N_OUTPUTS];
-    int dirty;
-    fmi3Status eval_status;
+    SmValues v;
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback log;
     int logging;
@@ -40,24 +36,23 @@ static void logf_(Inst *c, fmi3Status st, const char *cat, const char *fmt, ...)
 #define INST ((Inst *)instance)
 #define NOT_SUPPORTED(fn) do { logf_(INST, fmi3Error, "logStatusError", fn " is not supported by this FMU"); return fmi3Error; } while (0)
 
-static fmi3Status evaluate(Inst *c) {
-    if (!c->dirty) return c->eval_status;
-    double *q = c->in, *f = c->in + 6, *o = c->out, norm;
-    c->dirty = 0;
-    if (sm_evaluate(&c->m, q, f, o, o + 6, o + 12, &norm) != 0) {
-        for (int i = 0; i < SM_N_OUTPUTS; i++) o[i] = NAN;
-        int i = sm_nonfinite_input(q, f);
-        logf_(c, fmi3Error, "logStatusError", "input %s = %g is not finite; outputs are NaN", sm_input_names[i], c->in[i]);
-        return c->eval_status = fmi3Error;
+/* an SM_* result as a status, logging its reason when it is new */
+static fmi3Status status_of(Inst *c, int result, int fresh, const char *fn) {
+    if (result == SM_ERROR) {
+        if (fresh) logf_(c, fmi3Error, "logStatusError", "%s: %s", fn, c->v.message);
+        return fmi3Error;
     }
-    o[15] = norm;
-    int j = sm_limit_violation(&c->m, q);
-    if (j >= 0) {
-        logf_(c, fmi3Warning, "logStatusWarning", "input q%d = %g rad is outside the joint range [%g, %g] rad", j + 1,
-              q[j], c->m.lower[j], c->m.upper[j]);
-        return c->eval_status = fmi3Warning;
+    if (result == SM_WARNING) {
+        if (fresh) logf_(c, fmi3Warning, "logStatusWarning", "%s: %s", fn, c->v.message);
+        return fmi3Warning;
     }
-    return c->eval_status = fmi3OK;
+    return fmi3OK;
+}
+
+static fmi3Status evaluate(Inst *c, const char *fn) {
+    int fresh;
+    int r = sm_values_evaluate(&c->v, &fresh);
+    return status_of(c, r, fresh, fn);
 }
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
@@ -78,9 +73,7 @@ static fmi3Instance instantiate(fmi3String name, fmi3String token, fmi3Boolean l
     (void)name;
     Inst *c = (Inst *)calloc(1, sizeof(Inst));
     if (!c) return NULL;
-    sm_default_model(&c->m);
-    for (int i = 0; i < SM_N_INPUTS; i++) c->in[i] = sm_input_start[i];
-    c->dirty = 1;
+    sm_values_reset(&c->v);
     c->env = env;
     c->log = log;
     c->logging = loggingOn;
@@ -124,15 +117,14 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolDef
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
     if (!instance) return fmi3Error;
     INST->state = ST_RUNNING;
-    return evaluate(INST) == fmi3Error ? fmi3Error : fmi3OK;
+    INST->v.fixed_locked = 1;
+    return evaluate(INST, "fmi3ExitInitializationMode") == fmi3Error ? fmi3Error : fmi3OK;
 }
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) { return instance ? fmi3OK : fmi3Error; }
 fmi3Status fmi3Terminate(fmi3Instance instance) { if (!instance) return fmi3Error; INST->state = ST_TERMINATED; return fmi3OK; }
 fmi3Status fmi3Reset(fmi3Instance instance) {
     if (!instance) return fmi3Error;
-    sm_default_model(&INST->m);
-    for (int i = 0; i < SM_N_INPUTS; i++) INST->in[i] = sm_input_start[i];
-    INST->dirty = 1;
+    sm_values_reset(&INST->v);
     INST->state = ST_INSTANTIATED;
     return fmi3OK;
 }
@@ -141,18 +133,11 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
     if (!instance || (nvr > 0 && (!vr || !v)) || nv < nvr) return fmi3Error;
     fmi3Status worst = fmi3OK;
     for (size_t i = 0; i < nvr; i++) {
-        fmi3ValueReference r = vr[i];
-        if (r == TIME_VR) v[i] = INST->time;
-        else if (r < SM_N_INPUTS) v[i] = INST->in[r];
-        else if (r < SM_N_INPUTS + SM_N_OUTPUTS) {
-            fmi3Status s = evaluate(INST);
-            if (s > worst) worst = s;
-            v[i] = INST->out[r - SM_N_INPUTS];
-        } else {
-            double *p = sm_parameter(&INST->m, r);
-            if (!p) { logf_(INST, fmi3Error, "logStatusError", "fmi3GetFloat64: unknown value reference %u", r); return fmi3Error; }
-            v[i] = *p;
-        }
+        if (vr[i] == TIME_VR) { v[i] = INST->time; continue; }
+        int fresh;
+        fmi3Status s = status_of(INST, sm_values_get(&INST->v, vr[i], &v[i], &fresh), fresh, "fmi3GetFloat64");
+        if (s == fmi3Error && vr[i] >= SM_N_INPUTS + SM_N_OUTPUTS) return s;
+        if (s > worst) worst = s;
     }
     return worst;
 }
@@ -160,22 +145,12 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 v[], size_t nv) {
     if (!instance || (nvr > 0 && (!vr || !v)) || nv < nvr) return fmi3Error;
     for (size_t i = 0; i < nvr; i++) {
-        fmi3ValueReference r = vr[i];
-        if (r < SM_N_INPUTS) INST->in[r] = v[i];
-        else if (r < SM_N_INPUTS + SM_N_OUTPUTS || r == TIME_VR) {
-            logf_(INST, fmi3Error, "logStatusError", "fmi3SetFloat64: %u cannot be set", r);
+        if (vr[i] == TIME_VR) {
+            logf_(INST, fmi3Error, "logStatusError", "fmi3SetFloat64: time cannot be set");
             return fmi3Error;
-        } else {
-            double *p = sm_parameter(&INST->m, r);
-            if (!p) { logf_(INST, fmi3Error, "logStatusError", "fmi3SetFloat64: unknown value reference %u", r); return fmi3Error; }
-            if (r == SM_VR_TORQUE_SCALE && INST->state != ST_INSTANTIATED && INST->state != ST_INIT) {
-                logf_(INST, fmi3Error, "logStatusError", "torque_scale is fixed after initialization");
-                return fmi3Error;
-            }
-            if (!isfinite(v[i])) { logf_(INST, fmi3Error, "logStatusError", "parameter %u = %g is not finite", r, v[i]); return fmi3Error; }
-            *p = v[i];
         }
-        INST->dirty = 1;
+        int r = sm_values_set(&INST->v, vr[i], v[i]);
+        if (r != SM_OK) return status_of(INST, r, 1, "fmi3SetFloat64");
     }
     return fmi3OK;
 }
@@ -274,6 +249,6 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 t, fmi3Float64 h, fmi3B
     if (term) *term = fmi3False;
     if (early) *early = fmi3False;
     if (last) *last = INST->time;
-    return evaluate(INST);
+    return evaluate(INST, "fmi3DoStep");
 }
 fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference c, fmi3Float64 t) { (void)c; (void)t; NOT_SUPPORTED("fmi3ActivateModelPartition"); }

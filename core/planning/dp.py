@@ -3,8 +3,8 @@
 The path visits every k column of the grid once, moving from column i to i+1 by a change of
 delta_alpha of a few grid steps; at a corner the change is centred on the jump -phi_m that keeps the tool's
 heading (see :mod:`.rmp`). A transition is allowed when both states are valid and every joint makes its
-change in the time the feed takes for that stretch (:func:`~.rmp.joint_step_ok`); the configuration is
-the grid's. Among all such grid paths from the start to the goal state (Eq. 15) the one of least
+change in the time the feed takes for that stretch (the rule of :func:`~.rmp.joint_step_ok`, evaluated here
+joint by joint over whole rows in single precision for speed); the configuration is the grid's. Among all such grid paths from the start to the goal state (Eq. 15) the one of least
 objective is found exactly: mechanical work and mean deviation are sums over transitions; the maximum
 deviation is a bottleneck (minimax), ties broken by the mean.
 

@@ -47,23 +47,6 @@ class RmpGrid:
     def dalpha_step(self) -> float:
         return float(self.dalpha[1] - self.dalpha[0]) if self.dalpha.size > 1 else 0.0
 
-    def column(self, dalpha: float) -> int:
-        """Index of the grid column nearest delta_alpha (rad)."""
-        return int(np.argmin(np.abs(self.dalpha - dalpha)))
-
-    def cost_at(self, k, dalpha) -> np.ndarray:
-        """Bilinear interpolation of the state cost (mm); nan unless all four grid neighbours are valid."""
-        k = np.asarray(k, dtype=float)
-        a = np.asarray(dalpha, dtype=float)
-        fi = np.clip((k - self.k[0]) / (self.k[1] - self.k[0]), 0, self.k.size - 1)
-        fj = np.clip((a - self.dalpha[0]) / self.dalpha_step, 0, self.dalpha.size - 1)
-        i0 = np.minimum(np.floor(fi).astype(int), self.k.size - 2)
-        j0 = np.minimum(np.floor(fj).astype(int), self.dalpha.size - 2)
-        u, v = fi - i0, fj - j0
-        c = self.cost_mm
-        return ((1 - u) * (1 - v) * c[i0, j0] + u * (1 - v) * c[i0 + 1, j0]
-                + (1 - u) * v * c[i0, j0 + 1] + u * v * c[i0 + 1, j0 + 1])
-
 
 def evaluate_grid(space: RmpSpace, k_step: float = 1.0, dalpha_step_deg: float = 1.0,
                   workers: int | None = None) -> RmpGrid:

@@ -25,7 +25,7 @@ from ..errors import InputError, PlanningError
 from .grid import RmpGrid
 from .objectives import DEFAULT_EPSILON
 from .dp import start_goal_columns
-from .rmp import TURNABLE_JOINTS, Validity
+from .rmp import joint_difference
 
 __all__ = ["TrrtResult", "plan_trrt", "Chart"]
 
@@ -111,10 +111,10 @@ class Chart:
             valid &= inside & self.valid[row, j0] & self.valid[row, j1]
             cost += w * ((1 - v) * self.cost[row, j0] + v * self.cost[row, j1])
             qa, qb = self.q[row, j0], self.q[row, j1]
-            qb = np.where(TURNABLE_JOINTS, qa + _wrap(qb - qa), qb)
+            qb = qa + joint_difference(qa, qb)
             q_rows.append(((1 - v)[:, None] * qa + v[:, None] * qb, w))
         (qa, wa), (qb, wb) = q_rows
-        qb = np.where(TURNABLE_JOINTS, qa + _wrap(qb - qa), qb)
+        qb = qa + joint_difference(qa, qb)
         q = wa[:, None] * qa + wb[:, None] * qb
         return valid, cost, q
 
@@ -134,13 +134,9 @@ class Chart:
         valid, _, q = self.lookup(ks, ps)
         if not valid.all():
             return False
-        dq = np.abs(np.where(TURNABLE_JOINTS, _wrap(np.diff(q, axis=0)), np.diff(q, axis=0)))
+        dq = np.abs(joint_difference(q[:-1], q[1:]))
         dt = np.diff(ks) * self.sec_per_k_edge[self.edge(ks[1:])]
         return bool(np.all(dq <= self.vmax * dt[:, None]))
-
-
-def _wrap(a):
-    return a - 2 * np.pi * np.rint(a / (2 * np.pi))
 
 
 @dataclass(frozen=True)
