@@ -12,12 +12,12 @@ import numpy as np
 
 from stiffmill.core.compliance import COEFFICIENT_NAMES, JointCompliance
 from stiffmill.core.errors import InputError
-from stiffmill.core.resource import Resource
+from stiffmill.core.resource import Counterbalance, Resource
 from stiffmill.core.robot import LinkMasses, OpwParameters, Robot, Tool, kinematics_from_urdf
 
 from .units import deg_to_rad, mm_to_m, pose_from_xyz_mm_rpy_deg
 
-__all__ = ["ROBOTS_DIR", "bundled_robots", "load_robot", "load_tool", "load_compliance", "load_resource",
+__all__ = ["ROBOTS_DIR", "bundled_robots", "load_robot", "load_tool", "load_compliance", "load_counterbalance", "load_resource",
            "read_resource_json"]
 
 ROBOTS_DIR = Path(__file__).parent / "robots"
@@ -93,16 +93,38 @@ def load_robot(robot: str | Path = "kuka_kr270_r2700_ultra") -> Robot:
     return Robot(str(doc.get("name", path.parent.name)), kin, opw, link_masses)
 
 
-def load_compliance(robot: str | Path = "kuka_kr270_r2700_ultra", torque_unit: str | None = None) -> JointCompliance:
-    """Joint compliance tables (Eq. 6) of a robot folder, optionally read in another torque unit."""
+def load_compliance(robot: str | Path = "kuka_kr270_r2700_ultra", units: str | None = None) -> JointCompliance:
+    """Joint compliance tables (Eq. 6) of a robot folder, optionally in another reading ``units``
+    (``"N.mm/deg"``, ...) than the file's ``torque_unit`` and ``deflection_unit``."""
     path, doc = read_resource_json(robot)
     c = _field(doc, "compliance", str(path))
     where = f"{path}.compliance"
     coeffs = _field(c, "coefficients", where)
     table = np.array([_field(coeffs, n, f"{where}.coefficients") for n in COEFFICIENT_NAMES], dtype=float).T
-    return JointCompliance(table, np.array(_field(c, "s_min", where), dtype=float),
-                           np.array(_field(c, "s_max", where), dtype=float),
-                           torque_unit or _field(c, "torque_unit", where))
+    try:
+        comp = JointCompliance(table, np.array(_field(c, "s_min", where), dtype=float),
+                               np.array(_field(c, "s_max", where), dtype=float),
+                               _field(c, "torque_unit", where), _field(c, "deflection_unit", where))
+    except InputError as exc:
+        if exc.field.startswith(str(path)):
+            raise
+        raise InputError(f"{path}: {exc.field}", exc.value, exc.problem) from None
+    return comp if units is None else comp.with_units(units)
+
+
+def load_counterbalance(robot: str | Path = "kuka_kr270_r2700_ultra") -> Counterbalance | None:
+    """The A2 counterbalance of a robot folder's resource.json (``counterbalance``: ``angle_deg`` and
+    ``torque_nm`` lists, ``source``), or None when it has none (as the seed's model)."""
+    path, doc = read_resource_json(robot)
+    cb = doc.get("counterbalance")
+    if cb is None:
+        return None
+    where = f"{path}.counterbalance"
+    try:
+        return Counterbalance(deg_to_rad(_field(cb, "angle_deg", where)), np.asarray(_field(cb, "torque_nm", where), dtype=float),
+                              str(cb.get("source", "")))
+    except (InputError, TypeError, ValueError) as exc:
+        raise InputError(where, cb, str(exc)) from None
 
 
 def load_tool(robot: str | Path = "kuka_kr270_r2700_ultra", tool: str = "spindle_across_a6") -> Tool:
@@ -120,7 +142,7 @@ def load_tool(robot: str | Path = "kuka_kr270_r2700_ultra", tool: str = "spindle
 
 
 def load_resource(robot: str | Path = "kuka_kr270_r2700_ultra", tool: str = "spindle_across_a6",
-                  base_in_world: np.ndarray | None = None, torque_unit: str | None = None) -> Resource:
+                  base_in_world: np.ndarray | None = None, compliance_units: str | None = None) -> Resource:
     """Robot, tool and compliance of a robot folder as a :class:`~stiffmill.core.resource.Resource`."""
-    return Resource(load_robot(robot), load_tool(robot, tool), load_compliance(robot, torque_unit),
-                    np.eye(4) if base_in_world is None else base_in_world)
+    return Resource(load_robot(robot), load_tool(robot, tool), load_compliance(robot, compliance_units),
+                    np.eye(4) if base_in_world is None else base_in_world, counterbalance=load_counterbalance(robot))

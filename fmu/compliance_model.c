@@ -112,6 +112,7 @@ int sm_evaluate(const SmModel *m, const double q[6], const double f[3],
         if (t < m->s_min[i]) dq[i] = s[2] * t + s[3];
         else if (t > m->s_max[i]) dq[i] = s[0] * t + s[1];
         else dq[i] = ((s[4] * t + s[5]) * t + s[6]) * t + s[7];
+        dq[i] *= m->deflection_scale; /* the table's deflection unit -> rad */
         qd[i] = q[i] + dq[i];
     }
     /* Eq. 9-10 */
@@ -134,6 +135,7 @@ double *sm_parameter(SmModel *m, unsigned int vr) {
     if (vr >= SM_VR_SMIN && vr < SM_VR_SMIN + 6) return &m->s_min[vr - SM_VR_SMIN];
     if (vr >= SM_VR_SMAX && vr < SM_VR_SMAX + 6) return &m->s_max[vr - SM_VR_SMAX];
     if (vr == SM_VR_TORQUE_SCALE) return &m->torque_scale;
+    if (vr == SM_VR_DEFLECTION_SCALE) return &m->deflection_scale;
     return NULL;
 }
 
@@ -201,8 +203,9 @@ int sm_values_set(SmValues *v, unsigned int vr, double value) {
                  vr < SM_N_INPUTS + SM_N_OUTPUTS ? "an output and cannot be set" : "unknown");
         return SM_ERROR;
     }
-    if (vr == SM_VR_TORQUE_SCALE && v->fixed_locked) {
-        snprintf(v->message, sizeof v->message, "torque_scale is fixed after initialization");
+    if ((vr == SM_VR_TORQUE_SCALE || vr == SM_VR_DEFLECTION_SCALE) && v->fixed_locked) {
+        snprintf(v->message, sizeof v->message, "%s is fixed after initialization",
+                 vr == SM_VR_TORQUE_SCALE ? "torque_scale" : "deflection_scale");
         return SM_ERROR;
     }
     if (!isfinite(value)) {

@@ -21,6 +21,7 @@ typedef struct {
     double coeff[6][8];        /* S_a .. S_h per joint (Eq. 6) */
     double s_min[6], s_max[6]; /* backlash band, in the table's torque unit */
     double torque_scale;       /* N.m -> the table's torque unit */
+    double deflection_scale;   /* the table's deflection unit -> rad */
 } SmModel;
 
 /* Evaluate the model for joint values q (rad) and the process force f (N, base frame, at the TCP).

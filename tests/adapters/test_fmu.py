@@ -145,6 +145,36 @@ def test_outputs_equal_core_on_1000_random_states(fmus, resource, rng, fmi):
     s.freeInstance()
 
 
+@pytest.mark.parametrize("units", ["N.m/rad", "N.mm/rad", "N.m/deg"])
+def test_every_compliance_reading_is_carried_by_the_fmu(resource, rng, tmp_path, units):
+    """Both scales are fixed parameters of the FMU: an FMU built for another reading equals core in it."""
+    from dataclasses import replace
+
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler on this machine")
+    other = replace(resource, compliance=resource.compliance.with_units(units))
+    fmu = build_fmu(other, tmp_path / "c.fmu", 2)
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu))
+    starts = {v.name: float(v.start) for v in md.modelVariables if v.name in ("torque_scale", "deflection_scale")}
+    assert starts == {"torque_scale": other.compliance.torque_scale, "deflection_scale": other.compliance.deflection_scale}
+    assert all(v.variability == "fixed" for v in md.modelVariables if v.name in starts)
+    logs = []
+    s, vr, set_, get = _slave(fmu, 2, logs)
+    kin = resource.robot.kinematics
+    q = rng.uniform(kin.lower, kin.upper, size=(50, 6))
+    f = rng.normal(0.0, 500.0, size=(50, 3))
+    got = np.empty((50, 16))
+    for i in range(50):
+        set_([vr[n] for n in INPUTS], list(q[i]) + list(f[i]))
+        got[i] = get([vr[n] for n in OUTPUTS])
+    np.testing.assert_allclose(got, core_outputs(other, q, f), rtol=1e-9, atol=1e-14)
+    assert not np.allclose(got[:, 6:12], core_outputs(resource, q, f)[:, 6:12])  # the reading matters
+    s.terminate()
+    s.freeInstance()
+
+
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_bad_inputs_give_a_status_and_a_message_not_a_crash(fmus, fmi):
     from fmpy.fmi1 import FMICallException

@@ -25,7 +25,7 @@ def test_shipped_tables_equal_the_paper(resource):
     np.testing.assert_array_equal(c.coefficients, TABLE_1)
     np.testing.assert_array_equal(c.s_min, S_MIN)
     np.testing.assert_array_equal(c.s_max, S_MAX)
-    assert c.torque_unit == "N.m"
+    assert (c.torque_unit, c.deflection_unit, c.units) == ("N.mm", "deg", "N.mm/deg")
 
 
 @pytest.mark.parametrize("joint", range(6))
@@ -42,7 +42,7 @@ def test_continuous_at_band_limits(resource, joint, limit):
 
 
 def test_values_by_hand():
-    c = JointCompliance(TABLE_1, S_MIN, S_MAX, "N.m")
+    c = JointCompliance(TABLE_1, S_MIN, S_MAX, "N.m", "rad")
     tau = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
                     [1e5, 2e6, 0.0, -6e4, 5e4, -1e4]])
     dq = joint_deflections(c, tau)
@@ -60,12 +60,25 @@ def test_values_by_hand():
     np.testing.assert_allclose(dq[1], expected, rtol=1e-12)
 
 
-def test_torque_unit_reading():
-    mm = JointCompliance(TABLE_1, S_MIN, S_MAX, "N.mm")
-    nm = mm.with_torque_unit("N.m")
-    tau = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -20.0])  # 20 N.m = 20000 N.mm
-    assert joint_deflections(mm, tau)[5] == pytest.approx(6.28e-17 * -2e4 ** 3 + 5.22e-12 * 4e8 + 1.74e-07 * -2e4 - 2.64e-03)
-    assert joint_deflections(nm, tau)[5] == pytest.approx(6.28e-17 * -20.0 ** 3 + 5.22e-12 * 400 + 1.74e-07 * -20 - 2.64e-03)
+@pytest.mark.parametrize("units, tau_factor, dq_factor", [
+    ("N.m/rad", 1.0, 1.0), ("N.mm/rad", 1000.0, 1.0),
+    ("N.m/deg", 1.0, np.pi / 180), ("N.mm/deg", 1000.0, np.pi / 180)])
+def test_the_four_readings(units, tau_factor, dq_factor):
+    c = JointCompliance(TABLE_1, S_MIN, S_MAX).with_units(units)
+    assert c.units == units
+    tau = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -20.0])  # A6: 20 N.m, in the band in every reading
+    t = -20.0 * tau_factor
+    by_hand = 6.28e-17 * t ** 3 + 5.22e-12 * t ** 2 + 1.74e-07 * t - 2.64e-03
+    assert joint_deflections(c, tau)[5] == pytest.approx(by_hand * dq_factor, rel=1e-12)
+    # A1's upper linear slope: 1 / S_a in table units, converted to N.m/rad by hand
+    assert c.linear_stiffness_nm_rad()[0] == pytest.approx(1 / 5.88e-09 / tau_factor / dq_factor, rel=1e-12)
+
+
+def test_default_reading_stiffness_is_in_the_literature_range():
+    # N.mm/deg: 1 / (5.88e-9 N.mm^-1 deg * 1000 N.mm/N.m * pi/180 rad/deg) = 9.74e6 N.m/rad for A1
+    k = JointCompliance(TABLE_1, S_MIN, S_MAX).linear_stiffness_nm_rad()
+    np.testing.assert_allclose(k[:3], [9.744e6, 5.405e6, 4.182e6], rtol=1e-3)
+    assert np.all((k[:3] > 1e6) & (k[:3] < 1e7))  # order of 240-270 kg robots' A1-A3 (Dumas et al. 2011)
 
 
 def test_bad_tables():
@@ -73,6 +86,10 @@ def test_bad_tables():
         JointCompliance(TABLE_1[:, :7], S_MIN, S_MAX)
     with pytest.raises(InputError, match="torque_unit"):
         JointCompliance(TABLE_1, S_MIN, S_MAX, "kN.m")
+    with pytest.raises(InputError, match="deflection_unit = 'arcmin'"):
+        JointCompliance(TABLE_1, S_MIN, S_MAX, "N.mm", "arcmin")
+    with pytest.raises(InputError, match="compliance.units = 'N.mm/grad'"):
+        JointCompliance(TABLE_1, S_MIN, S_MAX).with_units("N.mm/grad")
     with pytest.raises(InputError, match="s_min"):
         JointCompliance(TABLE_1, S_MAX, S_MIN)
     bad = TABLE_1.copy()
