@@ -24,7 +24,7 @@ from ._checks import finite_array, finite_scalar
 from .errors import InputError
 from .frames import euler_zyx
 
-__all__ = ["FrameConstraint", "ProcessFrameConstraints", "AXES"]
+__all__ = ["FrameConstraint", "ProcessFrameConstraints", "ProcessModel", "AXES", "FORCE_MODELS"]
 
 AXES = ("x", "y", "z", "A", "B", "C")
 _ANGULAR = {"A", "B", "C"}
@@ -110,12 +110,19 @@ class ProcessFrameConstraints:
         return t
 
 
+FORCE_MODELS = ("mechanistic", "paper")
+
+
 @dataclass(frozen=True)
 class ProcessModel:
-    """The milling process: frame constraints, cutting parameters, work material and force direction.
+    """The milling process: frame constraints, cutting parameters, work material and force model.
 
-    ``force_direction`` is a direction in the product frame (x feed, y = z x x, z tool axis); the
-    default ``(-1, 0, 0)`` opposes the feed (see :mod:`stiffmill.core.force`).
+    ``force_model="mechanistic"`` (default): the process force is the mean cutting-force vector of
+    :func:`stiffmill.core.force.mean_cutting_force_n` (its direction follows from the milling mode,
+    spindle direction and the material's force ratios); ``force_direction`` and ``teeth_engaged`` are
+    then ignored (still validated). ``force_model="paper"``: the seed's scalar force
+    (``teeth_engaged`` "paper" = one tooth, or "mean") along ``force_direction``, a direction in the
+    product frame (x feed, y = z x x, z tool axis); the default ``(-1, 0, 0)`` opposes the feed.
     """
 
     cutting: "CuttingParameters"
@@ -123,9 +130,10 @@ class ProcessModel:
     frame_constraints: ProcessFrameConstraints = ProcessFrameConstraints()
     force_direction: tuple[float, float, float] = (-1.0, 0.0, 0.0)
     teeth_engaged: str = "paper"
+    force_model: str = "mechanistic"
 
     def __post_init__(self):
-        from .force import CuttingParameters, Material, force_direction
+        from .force import CuttingParameters, Material, force_direction, process_force_n
 
         if not isinstance(self.cutting, CuttingParameters):
             raise InputError("process.cutting", self.cutting, "must be CuttingParameters")
@@ -133,17 +141,33 @@ class ProcessModel:
             raise InputError("process.material", self.material, "must be a Material (see force.material())")
         if not isinstance(self.frame_constraints, ProcessFrameConstraints):
             raise InputError("process.frame_constraints", self.frame_constraints, "must be ProcessFrameConstraints")
+        if self.force_model not in FORCE_MODELS:
+            raise InputError("process.force_model", self.force_model, "must be 'mechanistic' or 'paper'")
         object.__setattr__(self, "force_direction", tuple(force_direction(self.force_direction).tolist()))
-        self.force_magnitude_n  # validates teeth_engaged
+        process_force_n(self.cutting, self.material, self.teeth_engaged)  # validates teeth_engaged
+
+    @property
+    def force_product_n(self) -> np.ndarray:
+        """Process force on the tool in the product frame (3,) in N."""
+        from .force import mean_cutting_force_n, process_force_n
+
+        if self.force_model == "paper":
+            return process_force_n(self.cutting, self.material, self.teeth_engaged) * np.asarray(self.force_direction)
+        return mean_cutting_force_n(self.cutting, self.material)
 
     @property
     def force_magnitude_n(self) -> float:
-        """|F_Proc| (N), seed Section 4.2.1."""
+        """|F_Proc| (N): the seed's scalar (Section 4.2.1) or the norm of the mechanistic mean force."""
         from .force import process_force_n
 
-        return process_force_n(self.cutting, self.material, self.teeth_engaged)
+        if self.force_model == "paper":
+            # straight from the scalar, so it stays bit-for-bit the seed's number
+            return process_force_n(self.cutting, self.material, self.teeth_engaged)
+        return float(np.linalg.norm(self.force_product_n))
 
     def force_world(self, product_rotation) -> np.ndarray:
         """Process force on the tool (N) in the world frame for product rotations (..., 3, 3) -> (..., 3)."""
         r = np.asarray(product_rotation, dtype=float)
-        return self.force_magnitude_n * (r @ np.asarray(self.force_direction))
+        if self.force_model == "paper":
+            return self.force_magnitude_n * (r @ np.asarray(self.force_direction))
+        return r @ self.force_product_n
