@@ -11,6 +11,18 @@ For states (k, delta_alpha)::
 
 States the configuration cannot reach, or reaches only outside the joint limits, are marked with a
 :class:`StateStatus` and get ``cost = nan``; nothing is guessed for them.
+
+Parts of the deviation (``parts=True``). Eq. (6) has constants, so dq is not zero at zero torque, and the
+weights and the process force do not add linearly; dx is split by loading the robot step by step::
+
+    offset  = FK(q + f(0))            - FK(q)               zero-load offset of Eq. (6)
+    weight  = FK(q + f(tau_w))        - FK(q + f(0))        what the link and tool weights add
+    process = FK(q + f(tau_w + tau_F)) - FK(q + f(tau_w))   what the process force adds
+
+which sum to dx exactly. The offset and the weight sag are static and repeatable (a controller's
+accuracy package or an offline correction removes most of them); the process part is what stiffness
+planning acts on. ``deviation_product_m`` gives dx in the product frame: along the feed, across it in the
+cut plane (the contour error) and along the tool axis (the depth error).
 """
 from __future__ import annotations
 
@@ -26,10 +38,10 @@ from .compliance import joint_deflections
 from .errors import InputError, ShapeError
 from .ik import N_BRANCHES, inverse_kinematics, within_limits
 from . import _kernel
-from .statics import tcp_in_joint6, torques_soa
+from .statics import add_counterbalance, tcp_in_joint6, torques_soa
 from .task import MillingTask
 
-__all__ = ["StateStatus", "StateCosts", "CostMap", "tcp_frames", "state_cost", "cost_map"]
+__all__ = ["StateStatus", "StateCosts", "DeviationParts", "CostMap", "tcp_frames", "state_cost", "cost_map"]
 
 
 class StateStatus(IntEnum):
@@ -38,6 +50,15 @@ class StateStatus(IntEnum):
     VALID = 0
     UNREACHABLE = 1  # no IK solution for the chosen configuration
     JOINT_LIMIT = 2  # a solution, but outside the joint limits
+
+
+@dataclass(frozen=True)
+class DeviationParts:
+    """The deviation split by load (see the module docstring): each (N, 3), base frame, m; they sum to dx."""
+
+    offset_m: np.ndarray
+    weight_m: np.ndarray
+    process_m: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -56,6 +77,8 @@ class StateCosts:
     force_base_n : (N, 3) float -- process force at the TCP in the base frame (N)
     status : (N,) StateStatus values
     configuration : int -- the KUKA Status used for IK
+    deviation_product_m : (N, 3) float -- dx in the product frame: feed, contour (y), depth (tool axis)
+    parts : DeviationParts or None -- dx split into offset, weight and process parts (``parts=True``)
     """
 
     k: np.ndarray
@@ -68,6 +91,8 @@ class StateCosts:
     force_base_n: np.ndarray
     status: np.ndarray
     configuration: int
+    deviation_product_m: np.ndarray
+    parts: DeviationParts | None = None
 
     @property
     def valid(self) -> np.ndarray:
@@ -120,7 +145,8 @@ def _check_configuration(configuration) -> int:
 CHUNK_STATES = 12288
 
 
-def state_cost(task: MillingTask, k, dalpha, configuration: int, workers: int | None = None) -> StateCosts:
+def state_cost(task: MillingTask, k, dalpha, configuration: int, workers: int | None = None,
+               parts: bool = False) -> StateCosts:
     """State cost (Eq. 7-11) of the states (k, dalpha); k and dalpha broadcast and are flattened to (N,).
 
     Parameters
@@ -134,6 +160,8 @@ def state_cost(task: MillingTask, k, dalpha, configuration: int, workers: int | 
     workers : int, optional
         Threads for large batches (numpy releases the GIL in the kernels); default: the CPU count, at
         most 4. Results do not depend on it.
+    parts : bool
+        Also split the deviation into its offset, weight and process parts (two more FK passes).
     """
     configuration = _check_configuration(configuration)
     k, da = np.broadcast_arrays(np.asarray(k, dtype=float), np.asarray(dalpha, dtype=float))
@@ -143,19 +171,25 @@ def state_cost(task: MillingTask, k, dalpha, configuration: int, workers: int | 
     task.product.edge_index(k)
     n = k.size
     if n <= CHUNK_STATES:
-        return _state_cost_flat(task, k, da, configuration)
+        return _state_cost_flat(task, k, da, configuration, parts)
     chunks = [slice(i, min(i + CHUNK_STATES, n)) for i in range(0, n, CHUNK_STATES)]
     workers = min(4, os.cpu_count() or 1) if workers is None else max(1, int(workers))
     if workers == 1:
-        parts = [_state_cost_flat(task, k[c], da[c], configuration) for c in chunks]
+        pieces = [_state_cost_flat(task, k[c], da[c], configuration, parts) for c in chunks]
     else:
         with ThreadPoolExecutor(max_workers=workers) as pool:
-            parts = list(pool.map(lambda c: _state_cost_flat(task, k[c], da[c], configuration), chunks))
-    return StateCosts(*(np.concatenate([getattr(p, f.name) for p in parts])
-                        for f in fields(StateCosts) if f.name != "configuration"), configuration)
+            pieces = list(pool.map(lambda c: _state_cost_flat(task, k[c], da[c], configuration, parts), chunks))
+    joined = {f.name: np.concatenate([getattr(p, f.name) for p in pieces])
+              for f in fields(StateCosts) if f.name not in ("configuration", "parts")}
+    split = None
+    if parts:
+        split = DeviationParts(*(np.concatenate([getattr(p.parts, f.name) for p in pieces])
+                                 for f in fields(DeviationParts)))
+    return StateCosts(**joined, configuration=configuration, parts=split)
 
 
-def _state_cost_flat(task: MillingTask, k: np.ndarray, da: np.ndarray, configuration: int) -> StateCosts:
+def _state_cost_flat(task: MillingTask, k: np.ndarray, da: np.ndarray, configuration: int,
+                     parts: bool = False) -> StateCosts:
     res = task.resource
     robot, tool = res.robot, res.tool
     tcp_world = tcp_frames(task, k, da)
@@ -170,17 +204,26 @@ def _state_cost_flat(task: MillingTask, k: np.ndarray, da: np.ndarray, configura
     cost, dev, tau_out, dq_out = np.full(n, np.nan), nan3.copy(), nan6.copy(), nan6.copy()
     q_out = np.where(reach[:, None], q_all, np.nan)
     r_world_base = res.world_in_base[:3, :3]
-    force_base = task.process.force_world(task.product.rotation(k)) @ r_world_base.T
+    r_product = task.product.rotation(k)
+    force_base = task.process.force_world(r_product) @ r_world_base.T
 
     idx = np.flatnonzero(in_limits)
+    split = DeviationParts(nan3.copy(), nan3.copy(), nan3.copy()) if parts else None
     if idx.size:
-        dev[idx], tau_out[idx], dq_out[idx] = _deviation(res, q_all[idx], force_base[idx])
+        dev[idx], tau_out[idx], dq_out[idx], pieces = _deviation(res, q_all[idx], force_base[idx], parts)
         cost[idx] = np.sqrt(np.sum(dev[idx] * dev[idx], axis=-1))
-    return StateCosts(k, da, cost, dev, q_out, tau_out, dq_out, force_base, status, configuration)
+        if parts:
+            for f, v in zip(fields(DeviationParts), pieces):
+                getattr(split, f.name)[idx] = v
+    # dx in the product frame: R_base_product^T dx, with R_base_product = R_base_world R_world_product
+    r_base_product = r_world_base @ r_product
+    dev_product = np.einsum("nji,nj->ni", r_base_product, dev)
+    return StateCosts(k, da, cost, dev, q_out, tau_out, dq_out, force_base, status, configuration, dev_product, split)
 
 
-def _deviation(res, q: np.ndarray, force_base: np.ndarray):
-    """Eq. (3)-(9) for valid states: q (N, 6), force (N, 3) -> dx (N, 3), tau (N, 6), dq (N, 6)."""
+def _deviation(res, q: np.ndarray, force_base: np.ndarray, parts: bool = False):
+    """Eq. (3)-(9) for valid states: q (N, 6), force (N, 3) -> dx (N, 3), tau (N, 6), dq (N, 6), and with
+    ``parts`` the offset, weight and process parts of dx (else None)."""
     k = _kernel
     consts = res.robot.kinematics._chain_constants
     q_rows = np.ascontiguousarray(q.T)
@@ -188,14 +231,27 @@ def _deviation(res, q: np.ndarray, force_base: np.ndarray):
     f = np.ascontiguousarray(force_base.T)
     tau_rows = torques_soa(res, rots, orgs, [f[0], f[1], f[2]])
     n = q.shape[0]
-    tau = np.stack([k.materialise(t, n) for t in tau_rows], axis=-1)
+    tau = add_counterbalance(res, q, np.stack([k.materialise(t, n) for t in tau_rows], axis=-1))
     dq = joint_deflections(res.compliance, tau)
     p6 = k.const_vector(tcp_in_joint6(res))
     tcp_nominal = k.vadd(orgs[5], k.matvec(rots[5], p6))
-    rots_d, orgs_d = k.chain(consts, q_rows + np.ascontiguousarray(dq.T))
-    tcp_deflected = k.vadd(orgs_d[5], k.matvec(rots_d[5], p6))
-    dx = np.stack([k.materialise(v, n) for v in k.vsub(tcp_deflected, tcp_nominal)], axis=-1)
-    return dx, tau, dq
+
+    def tcp_at(dq_rows: np.ndarray) -> list:
+        rots_d, orgs_d = k.chain(consts, q_rows + np.ascontiguousarray(dq_rows.T))
+        return k.vadd(orgs_d[5], k.matvec(rots_d[5], p6))
+
+    def minus(a, b) -> np.ndarray:
+        return np.stack([k.materialise(v, n) for v in k.vsub(a, b)], axis=-1)
+
+    tcp_deflected = tcp_at(dq)
+    dx = minus(tcp_deflected, tcp_nominal)
+    if not parts:
+        return dx, tau, dq, None
+    tau_w = add_counterbalance(res, q, np.stack([k.materialise(t, n) for t in torques_soa(res, rots, orgs, [0.0, 0.0, 0.0])], axis=-1))
+    tcp_offset = tcp_at(np.broadcast_to(joint_deflections(res.compliance, np.zeros(6)), dq.shape))
+    tcp_weight = tcp_at(joint_deflections(res.compliance, tau_w))
+    return dx, tau, dq, (minus(tcp_offset, tcp_nominal), minus(tcp_weight, tcp_offset),
+                         minus(tcp_deflected, tcp_weight))
 
 
 def cost_map(task: MillingTask, k_values, dalpha_values, configuration: int, workers: int | None = None) -> CostMap:

@@ -12,6 +12,9 @@ component along the joint's positive axis. Here the recursion is written in base
 each joint origin (R = I, so the transform reduces to ``t_A = t_B + V x F_B``): the axis component of a
 moment does not depend on the frame it is expressed in.
 
+An optional A2 counterbalance (:class:`~stiffmill.core.resource.Counterbalance`) adds its torque
+tau_cb(q2) to A2's; it belongs to the static loads, with the weights.
+
 Sign: tau is the torque the loads exert on the joint about its positive axis -- the direction the joint
 deflects in. (A motor must supply -tau to hold the pose: Pinocchio's gravity term g(q) equals -tau of
 the weights.) Joints are ordered A1..A6 (the seed lists them A6..A1).
@@ -25,7 +28,8 @@ from .errors import ShapeError
 from .resource import Resource
 from .robot import joint_frames
 
-__all__ = ["wrench_transform", "tcp_in_joint6", "torques_soa", "joint_torques", "joint_torques_from_frames"]
+__all__ = ["wrench_transform", "tcp_in_joint6", "torques_soa", "joint_torques", "joint_torques_from_frames",
+           "add_counterbalance"]
 
 
 def wrench_transform(rotation_a_b, origin_b_in_a, wrench_b) -> np.ndarray:
@@ -109,7 +113,18 @@ def joint_torques_from_frames(resource: Resource, rot, org, force_tcp_base) -> n
     return np.stack([_kernel.materialise(t, n) for t in tau], axis=-1).reshape(shape + (6,))
 
 
+def add_counterbalance(resource: Resource, q, tau_nm: np.ndarray) -> np.ndarray:
+    """tau (..., 6) with the counterbalance torque tau_cb(q2) added to A2 (unchanged if there is none)."""
+    cb = resource.counterbalance
+    if cb is None:
+        return tau_nm
+    out = np.array(tau_nm, dtype=float)
+    out[..., 1] += cb.torque_nm(np.asarray(q, dtype=float)[..., 1])
+    return out
+
+
 def joint_torques(resource: Resource, q, force_tcp_base) -> np.ndarray:
-    """Joint torques (..., 6) N.m for joint values q (..., 6) rad and the process force (..., 3) N at the TCP."""
+    """Joint torques (..., 6) N.m for joint values q (..., 6) rad and the process force (..., 3) N at the TCP,
+    with the counterbalance torque on A2 if the resource has one."""
     rot, org = joint_frames(resource.robot, q)
-    return joint_torques_from_frames(resource, rot, org, force_tcp_base)
+    return add_counterbalance(resource, q, joint_torques_from_frames(resource, rot, org, force_tcp_base))

@@ -47,6 +47,9 @@ class SlowReference:
         self.table = [[c["coefficients"][n][j] for n in ("S_a", "S_b", "S_c", "S_d", "S_e", "S_f", "S_g", "S_h")]
                       for j in range(6)]
         self.s_min, self.s_max = c["s_min"], c["s_max"]
+        # the tables' reading, stated in the file: torques go in as N.mm (x 1000), deflections come out in deg
+        assert (c["torque_unit"], c["deflection_unit"]) == ("N.mm", "deg")
+        self.tau_to_table, self.table_to_rad = 1000.0, math.pi / 180.0
         self.g = np.array([0.0, 0.0, -9.80665])
 
     def tcp_target(self, k, dalpha):
@@ -95,9 +98,10 @@ class SlowReference:
         # Eq. (5): the moment about each joint's positive axis
         return np.array([self.axes[i] @ wrenches[i][3:] for i in range(6)])
 
-    def compliance(self, tau):
+    def compliance(self, tau_nm):
         dq = []
-        for j, t in enumerate(tau):
+        for j, t_nm in enumerate(tau_nm):
+            t = t_nm * self.tau_to_table
             sa, sb, sc, sd, se, sf, sg, sh = self.table[j]
             if t < self.s_min[j]:
                 dq.append(sc * t + sd)
@@ -105,11 +109,12 @@ class SlowReference:
                 dq.append(sa * t + sb)
             else:
                 dq.append(se * t ** 3 + sf * t ** 2 + sg * t + sh)
-        return np.array(dq)
+        return np.array(dq) * self.table_to_rad
 
     def state(self, k, dalpha, q):
         target, r_p = self.tcp_target(k, dalpha)
-        force = self.task.process.force_magnitude_n * (r_p @ np.array([-1.0, 0.0, 0.0]))
+        # the process force in the product frame (its model is tested in test_force.py), turned into the world
+        force = r_p @ self.task.process.force_product_n
         tau = self.torques(q, force)
         dq = self.compliance(tau)
         dx = self.tcp(q + dq).translation - self.tcp(q).translation
@@ -206,12 +211,15 @@ def test_unreachable_and_out_of_limit_states_are_marked(square):
     assert seen[StateStatus.VALID] > 0 and seen[StateStatus.JOINT_LIMIT] > 0
 
 
-def test_torque_unit_reading_changes_the_cost(square):
+def test_compliance_reading_changes_the_cost(square):
     task, cfg = square.task, square.configuration
-    nmm = replace(task, resource=replace(task.resource, compliance=task.resource.compliance.with_torque_unit("N.mm")))
-    a, b = state_cost(task, 150.0, 0.3, cfg), state_cost(nmm, 150.0, 0.3, cfg)
+    assert task.resource.compliance.units == "N.mm/deg"
+    mm_rad = replace(task, resource=replace(task.resource, compliance=task.resource.compliance.with_units("N.mm/rad")))
+    a, b = state_cost(task, 150.0, 0.3, cfg), state_cost(mm_rad, 150.0, 0.3, cfg)
     np.testing.assert_allclose(a.tau_nm, b.tau_nm)
-    assert b.cost_m[0] > 5 * a.cost_m[0]
+    # same torque unit: the deflections differ by exactly the factor of deg to rad
+    np.testing.assert_allclose(a.dq, b.dq * np.pi / 180, rtol=1e-12)
+    assert b.cost_m[0] > 40 * a.cost_m[0]
 
 
 def test_bad_state_arguments(square):
@@ -222,3 +230,30 @@ def test_bad_state_arguments(square):
         state_cost(task, 0.0, 4.0, 2)
     with pytest.raises(InputError, match="k"):
         state_cost(task, np.nan, 0.0, 2)
+
+
+@pytest.mark.parametrize("k, dalpha_deg", [(37.5, 20.0), (250.0, 170.0)])
+def test_deviation_parts_against_the_slow_reference(square, k, dalpha_deg):
+    from pathlib import Path
+
+    task, cfg = square.task, square.configuration
+    ref = SlowReference(Path(__file__).resolve().parents[2], task)
+    s = state_cost(task, k, math.radians(dalpha_deg), cfg, parts=True)
+    q = s.q[0]
+    p0 = ref.tcp(q).translation
+    # the robot loaded step by step: nothing (Eq. 6 at tau = 0), the weights only, weights and process force
+    at_zero = ref.tcp(q + ref.compliance(np.zeros(6))).translation
+    weights_only = ref.tcp(q + ref.compliance(ref.torques(q, np.zeros(3)))).translation
+    _, _, _, dx = ref.state(k, math.radians(dalpha_deg), q)
+    np.testing.assert_allclose(s.parts.offset_m[0], at_zero - p0, rtol=1e-8, atol=1e-13)
+    np.testing.assert_allclose(s.parts.weight_m[0], weights_only - at_zero, rtol=1e-8, atol=1e-13)
+    np.testing.assert_allclose(s.parts.process_m[0], (p0 + dx) - weights_only, rtol=1e-8, atol=1e-13)
+    total = s.parts.offset_m + s.parts.weight_m + s.parts.process_m
+    np.testing.assert_allclose(total, s.deviation_m, rtol=1e-12, atol=1e-15)
+    # in the product frame: feed (x), across the path in the cut plane (y), along the tool axis (z)
+    target, r_p = ref.tcp_target(k, math.radians(dalpha_deg))
+    np.testing.assert_allclose(s.deviation_product_m[0], r_p.T @ s.deviation_m[0], atol=1e-15)
+    # without parts=True the split is not computed, and the rest is the same
+    plain = state_cost(task, k, math.radians(dalpha_deg), cfg)
+    assert plain.parts is None
+    np.testing.assert_array_equal(plain.deviation_m, s.deviation_m)

@@ -74,3 +74,44 @@ def test_wrench_transform_eq3_by_hand():
     np.testing.assert_allclose(w, [0.0, 1.0, 0.0, 0.0, 0.0, 3.0], atol=1e-15)
     with pytest.raises(ShapeError):
         wrench_transform(r, [0, 0, 0], [1, 2, 3])
+
+
+def test_counterbalance_adds_its_torque_on_a2_as_pinocchio_with_an_extra_torque(resource, rng):
+    from dataclasses import replace
+
+    from stiffmill.core.resource import Counterbalance
+
+    # a spring-like counterbalance: 4 kN.m against the weight at the horizontal arm, less towards vertical
+    angles = np.radians([-140.0, -90.0, -5.0])
+    torques = np.array([-1500.0, -2600.0, -4000.0])
+    with_cb = replace(resource, counterbalance=Counterbalance(angles, torques, "made up for the test"))
+    model, tcp = to_pinocchio(resource.robot, resource.tool, resource.gravity_base)
+    data = model.createData()
+    kin = resource.robot.kinematics
+    q = rng.uniform(kin.lower, kin.upper, size=(100, 6))
+    force = rng.normal(0.0, 300.0, size=(100, 3))
+    tau = joint_torques(with_cb, q, force)
+    for i in range(len(q)):
+        g = pin.computeGeneralizedGravity(model, data, q[i])
+        pin.computeJointJacobians(model, data, q[i])
+        pin.updateFramePlacements(model, data)
+        jac = pin.getFrameJacobian(model, data, tcp, pin.LOCAL_WORLD_ALIGNED)
+        extra = np.zeros(6)
+        extra[1] = np.interp(q[i, 1], angles, torques)  # the table by hand: linear between its points
+        np.testing.assert_allclose(tau[i], -g + jac[:3].T @ force[i] + extra, rtol=0, atol=1e-9)
+    # at a table point exactly, and held beyond the ends
+    q0 = np.zeros((3, 6))
+    q0[:, 1] = np.radians([-90.0, -170.0, 10.0])
+    d = joint_torques(with_cb, q0, np.zeros(3)) - joint_torques(resource, q0, np.zeros(3))
+    np.testing.assert_allclose(d[:, 1], [-2600.0, -1500.0, -4000.0], atol=1e-9)
+    np.testing.assert_allclose(np.delete(d, 1, axis=1), 0.0, atol=1e-12)
+
+
+def test_bad_counterbalance():
+    from stiffmill.core.errors import InputError
+    from stiffmill.core.resource import Counterbalance
+
+    with pytest.raises(InputError, match="increase strictly"):
+        Counterbalance(np.radians([-90.0, -100.0]), [1.0, 2.0])
+    with pytest.raises(InputError, match="counterbalance.torques"):
+        Counterbalance(np.radians([-90.0, -10.0]), [1.0, 2.0, 3.0])
