@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import PlanningError
 from .grid import RmpGrid, invalid_k_ranges
-from .objectives import DEFAULT_EPSILON, check_objective
+from .objectives import DEFAULT_EPSILON, MEAN_OBJECTIVES, check_objective
 from .rmp import TURNABLE_JOINTS
 
 __all__ = ["DpResult", "plan_dp", "start_goal_columns", "transition_shifts"]
@@ -63,14 +63,20 @@ def transition_shifts(grid: RmpGrid) -> np.ndarray:
 
 
 def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = DEFAULT_EPSILON,
-            start: int | None = None, goal: int | None = None) -> DpResult:
-    """The optimal grid path for ``objective`` ("mechanical-work", "mean" or "max").
+            start: int | None = None, goal: int | None = None, free_ends: bool | None = None) -> DpResult:
+    """The optimal grid path for ``objective`` (see :data:`~.objectives.OBJECTIVES`): the mechanical work,
+    the maximum deviation, or the mean of the objective's state cost (:meth:`RmpGrid.state_cost_of`).
 
-    ``start``/``goal`` are column indices; by default those of Eq. (15).
+    ``start``/``goal`` are column indices; by default those of Eq. (15). With ``free_ends`` (the default
+    for every objective but the paper's mechanical work) the path may start and end at any valid
+    delta-alpha, and the optimum is over all of them: the best constant heading is then one of the paths
+    the DP compares, so the plan is never worse than it on the grid.
     """
     check_objective(objective)
     t0 = time.perf_counter()
     space = grid.space
+    if free_ends is None:
+        free_ends = objective != "mechanical-work" and start is None and goal is None
     s0, g0 = start_goal_columns(grid)
     start = s0 if start is None else int(start)
     goal = g0 if goal is None else int(goal)
@@ -79,7 +85,7 @@ def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = 
     circular = grid.circular
     na = na_grid - 1 if circular else na_grid
     start, goal = start % na, goal % na
-    cost = np.where(grid.valid, grid.cost_mm, np.inf)[:, :na]
+    cost = np.where(grid.valid, grid.state_cost_of(objective), np.inf)[:, :na]
     q = grid.q[:, :na]
     shift = transition_shifts(grid)
     dk = np.diff(grid.k)
@@ -133,7 +139,7 @@ def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = 
                 # heading change: the column change plus the corner turn (they cancel when d = 0)
                 dpsi = (shift + d) * step_deg + np.diff(theta_deg)
                 step = np.maximum(rise, 0.0) + epsilon * np.hypot(dk, dpsi)[:, None]
-            else:  # mean: trapezoid of the cost over k (also the tie-break of max): (2 c_dst - rise) / 2 dk
+            else:  # mean-type: trapezoid of the cost over k (also the tie-break of max): (2 c_dst - rise) / 2 dk
                 step = (c_to - 0.5 * rise) * dk[:, None]
         return np.where(ok, step, np.inf)
 
@@ -168,11 +174,12 @@ def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = 
     value = np.full((nk, na), np.inf)
     back = np.full((nk, na), -1, dtype=np.int64)
     second = np.full((nk, na), np.inf)
+    first = np.flatnonzero(np.isfinite(cost[0])) if free_ends else np.array([start])
     if objective == "max":
-        value[0, start] = cost[0, start]
-        second[0, start] = 0.0
+        value[0, first] = cost[0, first]
+        second[0, first] = 0.0
     else:
-        value[0, start] = 0.0
+        value[0, first] = 0.0
     edge_of_row = space.task.product.edge_index(grid.k)
     corner_rows = set(np.flatnonzero(edge_of_row[1:] != edge_of_row[:-1]).tolist()) if space.thresholds.corner_stops else set()
     turns: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -209,6 +216,9 @@ def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = 
             raise PlanningError(f"no valid motion reaches k = {grid.k[i + 1]:g} (last reachable k = {grid.k[i]:g})"
                                 + (f"; k ranges with no valid state: {ranges}" if ranges else
                                    ": the joint speeds needed exceed the robot's limits there"), invalid_k_ranges(grid))
+    if free_ends and np.isfinite(value[-1]).any():
+        last = value[-1] if objective != "max" else np.where(value[-1] <= value[-1].min() * (1 + 1e-12), second[-1], np.inf)
+        goal = int(np.argmin(last))
     if not np.isfinite(value[-1, goal]):
         raise PlanningError(f"the goal state (k = {grid.k[-1]:g}, delta-alpha = {np.degrees(grid.dalpha[goal]):g} deg) "
                             "cannot be reached by a valid motion from the start")
@@ -255,7 +265,7 @@ def _turn_in_place(value, second, cost, objective, epsilon, step_deg, circular):
             if objective == "mechanical-work":
                 cand = v[prev] + max(cost[cur] - cost[prev], 0.0) + epsilon * step_deg
                 better = cand < v[cur]
-            elif objective == "mean":
+            elif objective in MEAN_OBJECTIVES:
                 cand = v[prev] + tiny
                 better = cand < v[cur]
             else:

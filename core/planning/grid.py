@@ -8,6 +8,7 @@ import numpy as np
 from .._checks import finite_scalar
 from ..cost import StateStatus, state_cost
 from ..errors import InputError
+from .objectives import STATE_COST_OF, check_objective
 from .rmp import RmpSpace, Validity, state_validity
 
 __all__ = ["RmpGrid", "evaluate_grid", "invalid_k_ranges"]
@@ -24,6 +25,8 @@ class RmpGrid:
     q : (nk, na, 6) float -- joint values (rad), nan where unreachable
     validity : (nk, na) int8 -- :class:`~stiffmill.core.planning.rmp.Validity`
     seconds : float -- time taken to evaluate the grid
+    deviation_product_mm : (nk, na, 3) float or None -- dx in the product frame (feed, contour, depth)
+    process_mm : (nk, na) float or None -- |dx| of the process part alone (only when asked for)
     """
 
     space: RmpSpace
@@ -33,10 +36,26 @@ class RmpGrid:
     q: np.ndarray
     validity: np.ndarray
     seconds: float
+    deviation_product_mm: np.ndarray | None = None
+    process_mm: np.ndarray | None = None
 
     @property
     def valid(self) -> np.ndarray:
         return self.validity == Validity.VALID
+
+    def state_cost_of(self, objective: str) -> np.ndarray:
+        """(nk, na) the state cost an objective works on (mm; nan where invalid), see ``STATE_COST_OF``."""
+        kind = STATE_COST_OF[check_objective(objective)]
+        if kind == "total":
+            return self.cost_mm
+        if kind == "process":
+            if self.process_mm is None:
+                raise InputError("objective", objective, "needs a grid evaluated with the deviation parts "
+                                                         "(evaluate_grid(..., parts=True))")
+            return self.process_mm
+        if self.deviation_product_mm is None:
+            raise InputError("objective", objective, "needs the deviation in the product frame on the grid")
+        return np.abs(self.deviation_product_mm[..., 1 if kind == "contour" else 2])
 
     @property
     def circular(self) -> bool:
@@ -49,8 +68,11 @@ class RmpGrid:
 
 
 def evaluate_grid(space: RmpSpace, k_step: float = 1.0, dalpha_step_deg: float = 1.0,
-                  workers: int | None = None) -> RmpGrid:
-    """Evaluate state costs and validity on the grid of the RMP bounds (Eq. 14) with the given steps."""
+                  workers: int | None = None, parts: bool = False) -> RmpGrid:
+    """Evaluate state costs and validity on the grid of the RMP bounds (Eq. 14) with the given steps.
+
+    ``parts`` also evaluates the process part of the deviation (for the ``process`` objective).
+    """
     import time
 
     finite_scalar("dalpha_step_deg", dalpha_step_deg, positive=True)
@@ -64,11 +86,17 @@ def evaluate_grid(space: RmpSpace, k_step: float = 1.0, dalpha_step_deg: float =
     a = np.linspace(lo, hi, int(round(count)) + 1)
     t0 = time.perf_counter()
     kk, aa = np.meshgrid(k, a, indexing="ij")
-    s = state_cost(task, kk, aa, space.configuration, workers)
+    s = state_cost(task, kk, aa, space.configuration, workers, parts=parts)
     shape = kk.shape
     validity = state_validity(task, s.q, s.status != StateStatus.UNREACHABLE, space.thresholds).reshape(shape)
-    cost = np.where(validity == Validity.VALID, s.cost_m.reshape(shape) * 1e3, np.nan)
-    return RmpGrid(space, k, a, cost, s.q.reshape(shape + (6,)), validity, time.perf_counter() - t0)
+    ok = validity == Validity.VALID
+    cost = np.where(ok, s.cost_m.reshape(shape) * 1e3, np.nan)
+    dev_product = np.where(ok[..., None], s.deviation_product_m.reshape(shape + (3,)) * 1e3, np.nan)
+    process = None
+    if parts:
+        process = np.where(ok, np.linalg.norm(s.parts.process_m, axis=-1).reshape(shape) * 1e3, np.nan)
+    return RmpGrid(space, k, a, cost, s.q.reshape(shape + (6,)), validity, time.perf_counter() - t0,
+                   dev_product, process)
 
 
 def invalid_k_ranges(grid: RmpGrid) -> list[tuple[float, float, str]]:

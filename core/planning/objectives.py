@@ -7,7 +7,12 @@ comparable scale (1 unit of k ~ 1 deg; the paper's grid has 400 x 360 units).
 * mechanical work (Eq. 12): ``sum_i max(0, c_{i+1} - c_i) + epsilon * sum_i |(dk_i, dpsi_i)|`` -- only
   rises of the cost count (OMPL's MechanicalWorkOptimizationObjective), plus a small length penalty;
 * mean deviation: ``(1 / (k_n - k_0)) * integral c dk`` (trapezoid rule);
-* maximum deviation: ``max_i c_i``.
+* maximum deviation: ``max_i c_i``;
+* contour, depth, process: the mean (as above) of another state cost -- the deviation across the path
+  in the cut plane (contour error), along the tool axis (depth error), or the part of the deviation the
+  process force adds to the weight sag (see :mod:`stiffmill.core.cost`). The offset of Eq. (6) and the
+  weight sag are static and repeatable, and a controller's accuracy package or an offline correction
+  removes most of them; the process part is what the rotation about the tool axis acts on.
 """
 from __future__ import annotations
 
@@ -15,9 +20,16 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["OBJECTIVES", "check_objective", "mechanical_work", "mean_deviation", "max_deviation", "DEFAULT_EPSILON"]
+__all__ = ["OBJECTIVES", "MEAN_OBJECTIVES", "check_objective", "mechanical_work", "mean_deviation", "max_deviation",
+           "DEFAULT_EPSILON", "DEFAULT_OBJECTIVE", "STATE_COST_OF"]
 
-OBJECTIVES = ("mechanical-work", "mean", "max")
+OBJECTIVES = ("mechanical-work", "mean", "max", "contour", "depth", "process")
+# objectives that integrate a state cost over k (the DP's additive case)
+MEAN_OBJECTIVES = ("mean", "contour", "depth", "process")
+# the state cost each objective works on: |dx|, |dx . y_product|, |dx . z_product| or |dx_process|
+STATE_COST_OF = {"mechanical-work": "total", "mean": "total", "max": "total", "contour": "contour",
+                 "depth": "depth", "process": "process"}
+DEFAULT_OBJECTIVE = "mean"
 # Length penalty of Eq. 12 per unit of RMP distance (mm of cost per unit): "low in relation to the motion
 # cost values" (seed 6.1): a 400-unit path adds 0.04 mm to a work of the order of 1 mm.
 DEFAULT_EPSILON = 1e-4

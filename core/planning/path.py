@@ -5,12 +5,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..cost import StateStatus, state_cost, tcp_frames
+from ..cost import DeviationParts, StateStatus, state_cost, tcp_frames
+from ..errors import InputError
 from ..ik import status_of
-from .objectives import DEFAULT_EPSILON, max_deviation, mean_deviation, mechanical_work
+from .objectives import STATE_COST_OF, DEFAULT_EPSILON, check_objective, max_deviation, mean_deviation, mechanical_work
 from .rmp import TURNABLE_JOINTS, RmpSpace, Validity, state_validity
 
-__all__ = ["EvaluatedPath", "evaluate_path", "unwrap_joints", "baseline_samples", "MAX_TURN_STEP_DEG"]
+__all__ = ["EvaluatedPath", "evaluate_path", "unwrap_joints", "baseline_samples", "constant_heading_samples",
+           "MAX_TURN_STEP_DEG", "PART_NAMES"]
+
+# the per-sample deviation measures a path reports (mm): total |dx|, its product-frame components, its load parts
+PART_NAMES = ("total", "feed", "contour", "depth", "offset", "weight", "process")
 
 MAX_TURN_STEP_DEG = 2.0  # a turn at a stop is listed state by state, at most this far apart
 
@@ -20,7 +25,8 @@ class EvaluatedPath:
     """A path sampled at (k_i, dalpha_i) with everything the outputs need (base frame, SI).
 
     ``violations`` lists, in words, every place where it is not a valid milling motion; ``valid`` is
-    True when there is none.
+    True when there is none. ``deviation_product_m`` is dx in the product frame (feed, contour, depth);
+    ``parts`` the offset, weight and process parts of dx (:class:`~stiffmill.core.cost.DeviationParts`).
     """
 
     k: np.ndarray
@@ -37,10 +43,43 @@ class EvaluatedPath:
     mechanical_work: float
     violations: tuple[str, ...]
     stops: tuple = ()
+    deviation_product_m: np.ndarray | None = None
+    parts: DeviationParts | None = None
 
     @property
     def valid(self) -> bool:
         return not self.violations
+
+    def measure_mm(self, name: str) -> np.ndarray:
+        """(N,) one of :data:`PART_NAMES` per sample, in mm: |dx|, |feed|, |contour|, |depth| components,
+        or the norm of the offset, weight or process part; nan at invalid samples."""
+        ok = np.isfinite(self.cost_mm)
+        if name == "total":
+            return self.cost_mm
+        if name in ("feed", "contour", "depth"):
+            v = np.abs(self.deviation_product_m[:, ("feed", "contour", "depth").index(name)]) * 1e3
+        elif name in ("offset", "weight", "process"):
+            v = np.linalg.norm(getattr(self.parts, f"{name}_m"), axis=-1) * 1e3
+        else:
+            raise InputError("deviation measure", name, f"must be one of {', '.join(PART_NAMES)}")
+        return np.where(ok, v, np.nan)
+
+    def figure(self, name: str, statistic: str = "mean") -> float:
+        """The mean (over k) or max of :meth:`measure_mm` over the valid samples (mm)."""
+        v = self.measure_mm(name)
+        ok = np.isfinite(v)
+        if not ok.any():
+            return float("nan")
+        return max_deviation(v[ok]) if statistic == "max" else mean_deviation(self.k[ok], v[ok])
+
+    def objective_value(self, objective: str) -> float:
+        """The path's value of an objective: the figure a planner with that objective minimises."""
+        kind = STATE_COST_OF[check_objective(objective)]
+        if objective == "mechanical-work":
+            return self.mechanical_work
+        if objective == "max":
+            return self.max_deviation_mm
+        return self.figure(kind, "mean")
 
 
 def unwrap_joints(space: RmpSpace, q: np.ndarray) -> tuple[np.ndarray, list[str]]:
@@ -83,7 +122,7 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
     task, cfg, thr = space.task, space.configuration, space.thresholds
     k = np.asarray(k, dtype=float)
     da = np.asarray(dalpha, dtype=float)
-    s = state_cost(task, k, da, cfg)
+    s = state_cost(task, k, da, cfg, parts=True)
     validity = state_validity(task, s.q, s.status != StateStatus.UNREACHABLE, thr)
     cost_mm = np.where(validity == Validity.VALID, s.cost_m * 1e3, np.nan)
     psi_deg = np.degrees(np.unwrap(da + space.heading_offset(k)))
@@ -138,7 +177,7 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
     # nominal TCP frames of the task (Eq. 7) in the base frame; where the robot reaches them, FK(q) equals them
     tcp = task.resource.world_in_base @ tcp_frames(task, k, da)
     return EvaluatedPath(k, da, psi_deg, cost_mm, q, tcp, s.force_base_n, s.deviation_m, validity,
-                         *figures, tuple(violations), tuple(stops))
+                         *figures, tuple(violations), tuple(stops), s.deviation_product_m, s.parts)
 
 
 def baseline_samples(space: RmpSpace, k: np.ndarray, turn_step_deg: float = 1.0):
@@ -165,3 +204,18 @@ def baseline_samples(space: RmpSpace, k: np.ndarray, turn_step_deg: float = 1.0)
                 ks.append(kk)
                 das.append(float(t))
     return np.array(ks), np.array(das)
+
+
+def constant_heading_samples(space: RmpSpace, k: np.ndarray, psi: float):
+    """The spindle held at one heading psi (rad) along the whole path, as (k, dalpha) samples.
+
+    psi is delta-alpha on the first edge; on later edges delta-alpha = psi - theta(k) (wrapped into the
+    process range when it is a full turn), so the tool's x axis keeps its direction in the world while
+    the path turns -- what a CAM post that fixes the spindle orientation produces. No stops are needed.
+    """
+    k = np.asarray(k, dtype=float)
+    da = psi - space.heading_offset(k)
+    lo, hi = space.bounds[1]
+    if hi - lo >= 2 * np.pi - 1e-9:
+        da = lo + np.mod(da - lo, 2 * np.pi)
+    return k, da

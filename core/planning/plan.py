@@ -1,4 +1,16 @@
-"""Plan a task: grid, planner, the exact evaluation of the result and of the delta-alpha = 0 baseline."""
+"""Plan a task: grid, planner, the exact evaluation of the result and of the baselines it is measured by.
+
+Baselines (each evaluated exactly, like the plan):
+
+* ``delta_alpha_zero`` -- the seed's motion without optimisation: the product convention, delta-alpha = 0,
+  with the spindle turning at each corner stop (seed Figure 9);
+* ``constant_heading`` -- the spindle held at one heading in the world along the whole path, the best such
+  heading on the grid (what a CAM post that fixes the spindle orientation gives). This is the strongest
+  simple alternative a user has, and the headline improvement is measured against it;
+* ``input_orientation`` -- the orientation the task's input carries, where it carries one (none yet).
+
+Where the plan is no better than the best constant heading, :attr:`Plan.gain_note` says so.
+"""
 from __future__ import annotations
 
 import time
@@ -10,11 +22,14 @@ from ..errors import InputError
 from ..task import MillingTask
 from .dp import plan_dp
 from .grid import RmpGrid, evaluate_grid
-from .objectives import DEFAULT_EPSILON, check_objective
-from .path import EvaluatedPath, baseline_samples, evaluate_path
+from .objectives import DEFAULT_EPSILON, DEFAULT_OBJECTIVE, STATE_COST_OF, check_objective
+from .path import EvaluatedPath, baseline_samples, constant_heading_samples, evaluate_path
 from .rmp import RmpSpace, ValidityThresholds
 
-__all__ = ["PLANNERS", "PlanOptions", "Plan", "plan_task", "improvement_pct"]
+__all__ = ["PLANNERS", "PlanOptions", "Plan", "plan_task", "improvement_pct", "best_constant_heading",
+           "constant_heading_values", "BASELINES"]
+
+BASELINES = ("delta_alpha_zero", "constant_heading", "input_orientation")
 
 PLANNERS = ("dp", "trrt")
 
@@ -24,7 +39,7 @@ class PlanOptions:
     """How to plan: planner, objective, seed and limits, grid resolution, validity thresholds."""
 
     planner: str = "dp"
-    objective: str = "mechanical-work"
+    objective: str | None = None  # DEFAULT_OBJECTIVE for the DP, Eq. 12's mechanical work for T-RRT
     seed: int = 1
     time_limit_s: float = 10.0
     epsilon: float = DEFAULT_EPSILON
@@ -36,6 +51,8 @@ class PlanOptions:
     def __post_init__(self):
         if self.planner not in PLANNERS:
             raise InputError("planner", self.planner, f"must be one of {', '.join(PLANNERS)}")
+        if self.objective is None:
+            object.__setattr__(self, "objective", "mechanical-work" if self.planner == "trrt" else DEFAULT_OBJECTIVE)
         check_objective(self.objective)
         if self.planner == "trrt" and self.objective != "mechanical-work":
             raise InputError("objective", self.objective, "T-RRT plans with the mechanical work (Eq. 12) only; use --planner dp")
@@ -56,9 +73,26 @@ def improvement_pct(baseline: float, planned: float) -> float:
     return float((baseline - planned) / baseline * 100.0)
 
 
+def _improvements(reference: EvaluatedPath | None, path: EvaluatedPath, objective: str) -> dict:
+    """% gains of ``path`` over ``reference``: max and mean deviation, and ``objective`` -- the gain in the
+    accuracy measure the objective stands for (its own; the mean deviation for the mechanical work, whose
+    value is no accuracy figure and which the constant heading is not chosen by)."""
+    if reference is None:
+        return {"max_deviation": float("nan"), "mean_deviation": float("nan"), "objective": float("nan")}
+    measure = _selection_objective(objective)
+    return {"max_deviation": improvement_pct(reference.max_deviation_mm, path.max_deviation_mm),
+            "mean_deviation": improvement_pct(reference.mean_deviation_mm, path.mean_deviation_mm),
+            "objective": improvement_pct(reference.objective_value(measure), path.objective_value(measure))}
+
+
 @dataclass(frozen=True)
 class Plan:
-    """The stiffest motion found for a task, with the baseline delta-alpha = 0 beside it."""
+    """The stiffest motion found for a task, with its baselines beside it (see the module docstring).
+
+    ``baseline`` is the delta-alpha = 0 motion (the paper's); ``baselines`` holds all three by name
+    (None where a task has no such reference); ``constant_heading_deg`` is the heading the best constant
+    baseline holds (delta-alpha on the first edge, deg).
+    """
 
     task: MillingTask
     configuration: int
@@ -68,12 +102,88 @@ class Plan:
     planning_time_s: float
     timings: dict
     grid: RmpGrid
+    baselines: dict = field(default_factory=dict)
+    constant_heading_deg: float | None = None
 
     @property
     def improvement(self) -> dict:
-        """Improvement over the baseline in %: of the maximum and of the mean deviation."""
-        return {"max_deviation": improvement_pct(self.baseline.max_deviation_mm, self.path.max_deviation_mm),
-                "mean_deviation": improvement_pct(self.baseline.mean_deviation_mm, self.path.mean_deviation_mm)}
+        """Improvement in % over the headline baseline, the best constant heading (delta-alpha = 0 if
+        there is none): of the maximum and mean deviation and of the plan's objective."""
+        ref = self.baselines.get("constant_heading") or self.baseline
+        return _improvements(ref, self.path, self.options.objective)
+
+    def improvement_over(self, baseline: str) -> dict:
+        """Improvement in % over one of :data:`BASELINES` (nan where the task has none)."""
+        return _improvements(self.baselines.get(baseline), self.path, self.options.objective)
+
+    @property
+    def gain_note(self) -> str:
+        """One plain sentence on the gain over the best constant heading."""
+        ref = self.baselines.get("constant_heading")
+        if ref is None:
+            return "no constant spindle heading is valid along the whole path; the gain is against delta-alpha = 0"
+        measure = _selection_objective(self.options.objective)
+        gain = self.improvement["objective"]
+        label = "mean deviation" if measure == "mean" else f"{measure} deviation" if measure == "max" else f"mean {measure} error" \
+            if measure in ("contour", "depth") else "mean process part"
+        if not np.isfinite(gain) or gain < 0.5:
+            return (f"the planned path is no better than holding the spindle at {self.constant_heading_deg:.0f} deg "
+                    f"({label} {gain:+.1f} %): a constant heading is enough for this task")
+        return (f"{gain:.1f} % less {label} than the best constant spindle heading "
+                f"({self.constant_heading_deg:.0f} deg)")
+
+
+def _selection_objective(objective: str) -> str:
+    """The accuracy figure a constant heading is chosen by: the objective's, the mean deviation for Eq. 12."""
+    return "mean" if objective == "mechanical-work" else objective
+
+
+def constant_heading_values(grid: RmpGrid, objective: str) -> np.ndarray:
+    """(na,) the objective's figure on the grid for the spindle held at each grid heading (column j on the
+    first edge, shifted back by the corner angles passed): the trapezoid integral over k of the state cost
+    (max for "max", mean deviation for the mechanical work); inf where a heading meets an invalid state."""
+    space = grid.space
+    sel = _selection_objective(objective)
+    cost = grid.state_cost_of(sel)
+    nk, na_grid = cost.shape
+    circular = grid.circular
+    na = na_grid - 1 if circular else na_grid
+    step = grid.dalpha_step
+    shift = np.rint(space.heading_offset(grid.k) / step).astype(int) if step > 0 else np.zeros(nk, dtype=int)
+    cols = np.arange(na)[None, :] - shift[:, None]  # (nk, na): the column heading j has at each row
+    if circular:
+        inside = np.ones(cols.shape, dtype=bool)
+        cols = cols % na
+    else:
+        inside = (cols >= 0) & (cols < na)
+        cols = np.clip(cols, 0, na - 1)
+    c = np.where(inside, cost[np.arange(nk)[:, None], cols], np.nan)
+    ok = np.all(np.isfinite(c), axis=0)
+    if sel == "max":
+        value = np.max(c, axis=0)
+    else:
+        value = np.sum((c[1:] + c[:-1]) * np.diff(grid.k)[:, None], axis=0) / 2.0
+    return np.where(ok, value, np.inf)
+
+
+def best_constant_heading(grid: RmpGrid, objective: str, candidates: int = 5) -> tuple[float, EvaluatedPath] | None:
+    """The constant spindle heading psi (rad) of least objective, with its exactly evaluated path.
+
+    All headings of the grid are compared at once (:func:`constant_heading_values`); the best
+    ``candidates`` are evaluated exactly and the best valid motion is returned (None if there is none).
+    """
+    space = grid.space
+    sel = _selection_objective(objective)
+    value = constant_heading_values(grid, objective)
+    best = None
+    for j in np.argsort(value, kind="stable")[:candidates]:
+        if not np.isfinite(value[j]):
+            break
+        psi = float(grid.dalpha[j])
+        path = evaluate_path(space, *constant_heading_samples(space, grid.k, psi))
+        if path.valid and (best is None or path.objective_value(sel) < best[1].objective_value(sel)):
+            best = (psi, path)
+    return best
 
 
 def plan_task(task: MillingTask, configuration: int, options: PlanOptions = PlanOptions(),
@@ -87,7 +197,8 @@ def plan_task(task: MillingTask, configuration: int, options: PlanOptions = Plan
     timings = {}
     t0 = time.perf_counter()
     space = RmpSpace(task, configuration, options.thresholds)
-    grid = evaluate_grid(space, options.k_step, options.dalpha_step_deg)
+    grid = evaluate_grid(space, options.k_step, options.dalpha_step_deg,
+                         parts=STATE_COST_OF[options.objective] == "process")
     timings["cost_map"] = time.perf_counter() - t0
     report("cost_map", 1.0)
 
@@ -107,6 +218,10 @@ def plan_task(task: MillingTask, configuration: int, options: PlanOptions = Plan
     t2 = time.perf_counter()
     path = evaluate_path(space, k, dalpha, options.epsilon)
     baseline = evaluate_path(space, *baseline_samples(space, grid.k), options.epsilon)
+    constant = best_constant_heading(grid, options.objective)
+    baselines = {"delta_alpha_zero": baseline, "constant_heading": None if constant is None else constant[1],
+                 "input_orientation": None}
     timings["evaluation"] = time.perf_counter() - t2
     report("evaluation", 1.0)
-    return Plan(task, configuration, options, path, baseline, planning, timings, grid)
+    return Plan(task, configuration, options, path, baseline, planning, timings, grid, baselines,
+                None if constant is None else float(np.degrees(constant[0])))

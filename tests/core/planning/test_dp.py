@@ -9,6 +9,7 @@ import pytest
 from stiffmill.core.ik import status_of, within_limits
 from stiffmill.core.planning import Validity, evaluate_path, plan_dp
 from stiffmill.core.planning.objectives import max_deviation, mean_deviation, mechanical_work
+from stiffmill.core.planning.path import baseline_samples
 
 
 def test_dp_follows_a_known_valley_exactly(square, straight_space, synthetic_grid):
@@ -58,24 +59,35 @@ def test_dp_equals_exhaustive_search_on_a_small_problem(square, objective, strai
         if np.any(np.abs(np.diff(seq)) > max_cols) or not np.all(np.isfinite(cost[np.arange(7), seq])):
             continue
         best = min(best, value(seq))
-    r = plan_dp(g, objective, epsilon=eps)
+    r = plan_dp(g, objective, epsilon=eps, free_ends=False)
     assert max_cols == 2
     assert r.value == pytest.approx(best, rel=1e-12)
     assert value(tuple(r.columns)) == pytest.approx(best, rel=1e-12)
+    if objective != "mechanical-work":
+        # free ends (the default beyond the paper's objective): the optimum over every start and goal
+        best_free = np.inf
+        for seq in itertools.product(range(7), repeat=7):
+            if np.any(np.abs(np.diff(seq)) > max_cols) or not np.all(np.isfinite(cost[np.arange(7), seq])):
+                continue
+            best_free = min(best_free, value(seq))
+        free = plan_dp(g, objective, epsilon=eps)
+        assert free.value == pytest.approx(best_free, rel=1e-12) and best_free <= best
 
 
 def test_dp_objectives_are_never_worse_than_baseline_or_trrt_like_paths(grid, space):
     for objective, figure in (("mechanical-work", "mechanical_work"), ("mean", "mean_deviation_mm"),
                               ("max", "max_deviation_mm")):
         r = plan_dp(grid, objective)
-        path = evaluate_path(space, grid.k, grid.dalpha[r.columns])
-        base = evaluate_path(space, grid.k, np.zeros_like(grid.k))
+        k = grid.k[r.rows]  # a row appears more than once where the path turns at a corner stop
+        path = evaluate_path(space, k, grid.dalpha[r.columns])
+        base = evaluate_path(space, *baseline_samples(space, grid.k))
         assert path.valid, path.violations
+        assert base.valid, base.violations
         assert getattr(path, figure) <= getattr(base, figure) + 1e-9
         # DP's value is the objective of its own path, computed again from the samples
-        c = grid.cost_mm[np.arange(grid.k.size), r.columns]
-        recomputed = {"mechanical-work": mechanical_work(grid.k, path.psi_deg, c),
-                      "mean": mean_deviation(grid.k, c) * (grid.k[-1] - grid.k[0]),
+        c = grid.cost_mm[r.rows, r.columns]
+        recomputed = {"mechanical-work": mechanical_work(k, path.psi_deg, c),
+                      "mean": mean_deviation(k, c) * (grid.k[-1] - grid.k[0]),
                       "max": max_deviation(c)}[objective]
         assert r.value == pytest.approx(recomputed, rel=1e-9)
 
@@ -83,15 +95,19 @@ def test_dp_objectives_are_never_worse_than_baseline_or_trrt_like_paths(grid, sp
 def test_dp_path_is_a_valid_milling_motion(grid, space):
     task = space.task
     r = plan_dp(grid, "mean")
-    path = evaluate_path(space, grid.k, grid.dalpha[r.columns])
-    assert np.all(np.diff(path.k) > 0)  # forward
+    path = evaluate_path(space, grid.k[r.rows], grid.dalpha[r.columns])
+    dk = np.diff(path.k)
+    assert np.all(dk >= 0)  # forward
+    corner = np.isin(path.k[1:], [100.0, 200.0, 300.0])
+    assert np.all(dk[dk == 0] == 0) and np.all(corner[dk == 0])  # it stops only at corners
     assert np.all(status_of(task.resource.robot, path.q) == space.configuration)  # one configuration
     assert np.all(within_limits(task.resource.robot, path.q))  # joint limits, after unwrapping
-    dt = np.diff(path.k) * space.seconds_per_k(path.k[1:])
-    speed = np.abs(np.diff(path.q, axis=0)) / dt[:, None]
-    assert np.all(speed <= task.resource.robot.kinematics.velocity + 1e-9)  # joint speeds
+    moving = dk > 0
+    dt = dk[moving] * space.seconds_per_k(path.k[1:][moving])
+    speed = np.abs(np.diff(path.q, axis=0)[moving]) / dt[:, None]
+    assert np.all(speed <= task.resource.robot.kinematics.velocity + 1e-9)  # joint speeds while feeding
     # the same figures from the state costs of the exact model (not the grid)
-    np.testing.assert_allclose(path.cost_mm, grid.cost_mm[np.arange(grid.k.size), r.columns], rtol=1e-12)
+    np.testing.assert_allclose(path.cost_mm, grid.cost_mm[r.rows, r.columns], rtol=1e-12)
 
 
 def test_a_turn_at_a_corner_stop_when_the_way_on_needs_it(grid, space):
@@ -118,7 +134,7 @@ def test_a_turn_at_a_corner_stop_when_the_way_on_needs_it(grid, space):
     assert len(at_corner) > 10  # the path turns at k = 100, column by column
     assert np.all(np.abs(np.diff(at_corner) % 360) == 1) or np.all(np.abs(np.diff(at_corner) % 360) == 359)
     path = evaluate_path(space, grid.k[r.rows], grid.dalpha[r.columns])
-    assert [s[0] for s in path.stops] == [100.0]
+    assert 100.0 in [s[0] for s in path.stops]
     no_stops = dc_replace(blocked, space=RmpSpace(space.task, space.configuration, ValidityThresholds(corner_stops=False)))
     with pytest.raises(PlanningError, match="no valid motion reaches k = 101"):
         plan_dp(no_stops, "mean")

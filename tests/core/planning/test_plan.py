@@ -19,14 +19,17 @@ def dp_plan(square):
 def test_plan_and_baseline(dp_plan):
     p, b = dp_plan.path, dp_plan.baseline
     assert p.valid, p.violations
-    assert p.k.size == 401 and np.all(np.diff(p.k) == 1.0)  # resampled at every grid step of k
+    # every grid step of k, plus the samples of turns at corner stops
+    assert np.array_equal(np.unique(p.k), np.arange(401.0)) and set(np.diff(p.k)) <= {0.0, 1.0}
     # the baseline (delta-alpha = 0 along each edge) stops at each corner and turns the spindle by -90 deg
     assert b.valid, b.violations
     assert b.stops == ((100.0, 0.0, -90.0), (200.0, 0.0, -90.0), (300.0, 0.0, -90.0))
     assert np.all(b.dalpha[np.r_[True, np.diff(b.k) > 0]] == 0)
     assert p.mean_deviation_mm < b.mean_deviation_mm and p.max_deviation_mm < b.max_deviation_mm
-    imp = dp_plan.improvement
+    imp = dp_plan.improvement_over("delta_alpha_zero")
     assert imp["mean_deviation"] == pytest.approx((1 - p.mean_deviation_mm / b.mean_deviation_mm) * 100)
+    c = dp_plan.baselines["constant_heading"]
+    assert dp_plan.improvement["mean_deviation"] == pytest.approx((1 - p.mean_deviation_mm / c.mean_deviation_mm) * 100)
     # the nominal TCP frames are where FK puts the tool
     from stiffmill.core.robot import tcp_pose
 
@@ -54,7 +57,7 @@ def test_plan_json_follows_the_schema(dp_plan):
     jsonschema.Draft202012Validator.check_schema(schema)
     jsonschema.validate(doc, schema)
     assert doc["schema"] == "stiffmill.plan/1"
-    assert len(doc["rmp_path"]) == len(doc["joint_path_deg"]) == len(doc["tcp_frames"]) == 401
+    assert len(doc["rmp_path"]) == len(doc["joint_path_deg"]) == len(doc["tcp_frames"]) == dp_plan.path.k.size
     # mm and deg at the edge: the first TCP frame sits at corner A of the square
     np.testing.assert_allclose(doc["tcp_frames"][0][0][3], 1257.0, atol=1e-6)
     np.testing.assert_allclose(np.array(doc["joint_path_deg"]), np.degrees(dp_plan.path.q), atol=1e-6)
@@ -82,3 +85,73 @@ def test_trrt_plan_end_to_end(square):
 def test_bad_options(kwargs, field):
     with pytest.raises(InputError, match=field):
         PlanOptions(**kwargs)
+
+
+def test_constant_heading_values_by_brute_force(square, straight_space, synthetic_grid):
+    """On a made-up map, the grid figure of every constant heading equals a loop written here."""
+    from stiffmill.core.planning.plan import constant_heading_values
+
+    space = straight_space(0.2, 100.0)  # one edge: a constant heading is a constant delta-alpha column
+    k = space.task.product.k_grid(1.0)
+    a_deg = np.arange(-180.0, 180.5, 1.0)
+    rng = np.random.default_rng(3)
+    cost = 1.0 + rng.uniform(0, 1, size=(k.size, a_deg.size))
+    cost[:, -1] = cost[:, 0]  # a full turn: the last column is the first
+    cost[40, 200] = np.nan  # heading 20 deg meets an invalid state
+    g = synthetic_grid(space, 1.0, 1.0, cost)
+    for objective in ("mean", "max"):
+        v = constant_heading_values(g, objective)
+        assert v.shape == (360,) and np.isinf(v[200])
+        for j in (0, 17, 199, 359):
+            col = cost[:, j]
+            expected = col.max() if objective == "max" else sum((col[i] + col[i + 1]) / 2 for i in range(k.size - 1))
+            assert v[j] == pytest.approx(expected, rel=1e-12)
+
+
+def test_best_constant_heading_beats_every_heading_tried_by_hand(square, grid):
+    """The heading chosen over the whole grid is at least as good, exactly evaluated, as every 15th heading."""
+    from stiffmill.core.planning import evaluate_path
+    from stiffmill.core.planning.path import constant_heading_samples
+    from stiffmill.core.planning.plan import best_constant_heading
+
+    psi, best = best_constant_heading(grid, "mean")
+    assert best.valid
+    space = grid.space
+    for psi_deg in range(-180, 180, 15):
+        p = evaluate_path(space, *constant_heading_samples(space, grid.k, np.radians(psi_deg)))
+        if p.valid:
+            assert best.mean_deviation_mm <= p.mean_deviation_mm + 1e-12
+    # the spindle keeps its direction in the world: the TCP x axis is the same at every sample
+    x_axes = best.tcp_frames[:, :3, 0]
+    np.testing.assert_allclose(x_axes, np.broadcast_to(x_axes[0], x_axes.shape), atol=1e-9)
+
+
+@pytest.mark.parametrize("objective", ["mean", "contour", "depth", "process"])
+def test_dp_is_never_worse_than_the_best_constant_heading(square, objective):
+    plan = plan_task(square.task, square.configuration, PlanOptions(objective=objective))
+    const = plan.baselines["constant_heading"]
+    assert plan.path.valid and const.valid
+    assert plan.path.objective_value(objective) <= const.objective_value(objective) + 1e-9
+    assert plan.improvement["objective"] >= 0.0
+    # the three baselines are reported; the headline is against the constant heading
+    assert set(plan.baselines) == {"delta_alpha_zero", "constant_heading", "input_orientation"}
+    assert plan.improvement == plan.improvement_over("constant_heading")
+
+
+def test_objectives_work_on_their_own_state_cost(square, straight_space, synthetic_grid):
+    """A hand-made map whose contour and depth errors have their valleys at different headings."""
+    from dataclasses import replace
+
+    space = straight_space(0.2, 100.0)
+    k = space.task.product.k_grid(1.0)
+    a_deg = np.arange(-180.0, 180.5, 1.0)
+    contour = np.abs(np.broadcast_to(np.sin(np.radians(a_deg - 40.0)), (k.size, a_deg.size)))
+    depth = np.abs(np.broadcast_to(np.sin(np.radians(a_deg + 60.0)), (k.size, a_deg.size)))
+    dev = np.stack([np.zeros_like(contour), contour, depth], axis=-1)
+    g = replace(synthetic_grid(space, 1.0, 1.0, np.linalg.norm(dev, axis=-1) + 0.1), deviation_product_mm=dev)
+    from stiffmill.core.planning import plan_dp
+
+    cols = {o: set(np.degrees(g.dalpha[plan_dp(g, o).columns]).round().astype(int) % 180) for o in ("contour", "depth")}
+    assert cols == {"contour": {40}, "depth": {120}}
+    with pytest.raises(InputError, match="deviation parts"):
+        plan_dp(g, "process")
