@@ -67,7 +67,7 @@ def krl_program(doc: dict, name: str = "stiffmill", approach_mm: float = 50.0, p
         f"; predicted deviation: max {sm['max_deviation_mm']:.3f} mm, mean {sm['mean_deviation_mm']:.3f} mm "
         f"(baseline delta-alpha = 0: max {sm['baseline']['max_deviation_mm']:.3f} mm, "
         f"mean {sm['baseline']['mean_deviation_mm']:.3f} mm)",
-        f"; compliance tables read in {sm.get('torque_unit', '?')}",
+        f"; compliance tables read in {sm.get('compliance_units', '?')}",
         "; poses: TCP in the robot base frame ($BASE = robot base), mm and deg",
     ]
     dat = ["&ACCESS RVP", "&REL 1", f"DEFDAT {prog} PUBLIC", *head,

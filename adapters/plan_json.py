@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from stiffmill.core.planning.plan import Plan
-from stiffmill.core.planning.path import EvaluatedPath
+from stiffmill.core.planning.plan import BASELINES, Plan
+from stiffmill.core.planning.path import PART_NAMES, EvaluatedPath
 
 from .units import m_to_mm, rad_to_deg
 
@@ -36,13 +36,37 @@ def _figures(path: EvaluatedPath) -> dict:
     return {"max_deviation_mm": _num(path.max_deviation_mm), "mean_deviation_mm": _num(path.mean_deviation_mm),
             "mechanical_work": _num(path.mechanical_work), "valid_motion": path.valid,
             "violations": list(path.violations),
-            "stops": [{"k": k, "from_dalpha_deg": a, "to_dalpha_deg": b} for k, a, b in path.stops]}
+            "stops": [{"k": k, "from_dalpha_deg": a, "to_dalpha_deg": b} for k, a, b in path.stops],
+            # the deviation in the part's terms and by load (mm): mean over k and max of each measure
+            "components_mm": {name: {"mean": _num(path.figure(name, "mean")), "max": _num(path.figure(name, "max"))}
+                              for name in PART_NAMES if name != "total"}}
+
+
+def _vectors(a: np.ndarray | None) -> list:
+    return [] if a is None else [[_num(x) for x in row] for row in np.round(m_to_mm(a), 9)]
 
 
 def _path_arrays(path: EvaluatedPath) -> dict:
     return {"rmp_path": [[_num(k), _num(a)] for k, a in zip(path.k, rad_to_deg(path.dalpha))],
-            "tcp_deviation_mm": [[_num(x) for x in row] for row in np.round(m_to_mm(path.deviation_m), 9)],
+            "tcp_deviation_mm": _vectors(path.deviation_m),
+            "tcp_deviation_product_mm": _vectors(path.deviation_product_m),
+            "process_part_mm": [_num(x) for x in np.round(path.measure_mm("process"), 9)],
             "state_cost_mm": [_num(x) for x in np.round(path.cost_mm, 9)]}
+
+
+def _baselines(plan: Plan) -> dict:
+    out = {}
+    for name in BASELINES:
+        path = plan.baselines.get(name)
+        if path is None:
+            out[name] = None
+            continue
+        entry = _figures(path)
+        entry["improvement_pct"] = {k: _num(v) for k, v in plan.improvement_over(name).items()}
+        if name == "constant_heading":
+            entry["heading_deg"] = _num(plan.constant_heading_deg)
+        out[name] = entry
+    return out
 
 
 def plan_to_dict(plan: Plan, timings: dict | None = None, include_cost_map: bool = False) -> dict:
@@ -63,9 +87,13 @@ def plan_to_dict(plan: Plan, timings: dict | None = None, include_cost_map: bool
     summary.update({
         "planner": opts.planner, "objective": opts.objective, "seed": int(opts.seed), "epsilon": opts.epsilon,
         "planning_time_s": round(plan.planning_time_s, 6),
-        "torque_unit": task.resource.compliance.torque_unit,
+        "compliance_units": task.resource.compliance.units,
+        "force_model": task.process.force_model,
         "baseline": _figures(plan.baseline),
+        "baselines": _baselines(plan),
         "improvement_pct": {k: _num(v) for k, v in plan.improvement.items()},
+        "improvement_against": "constant_heading" if plan.baselines.get("constant_heading") else "delta_alpha_zero",
+        "gain_note": plan.gain_note,
     })
     all_timings = {k: round(v, 6) for k, v in plan.timings.items()}
     all_timings.update(timings or {})
@@ -81,10 +109,11 @@ def plan_to_dict(plan: Plan, timings: dict | None = None, include_cost_map: bool
             "robot": task.resource.robot.name,
             "tool": task.resource.tool.name,
             "process_force_n_magnitude": task.process.force_magnitude_n,
+            "process_force_product_n": np.round(task.process.force_product_n, 9).tolist(),
             "process": {"material": task.process.material.name, "spindle_speed_rpm": c.spindle_speed_rpm,
                         "feed_rate_mm_s": c.feed_rate_m_s * 1e3, "depth_of_cut_mm": c.depth_of_cut_m * 1e3,
                         "width_of_cut_mm": c.width_of_cut_m * 1e3, "tool_diameter_mm": c.tool_diameter_m * 1e3,
-                        "teeth": c.teeth},
+                        "teeth": c.teeth, "force_model": task.process.force_model},
         },
         "rmp_path": [[_num(k), _num(a)] for k, a in zip(path.k, rad_to_deg(path.dalpha))],
         "joint_path_deg": [[_num(x) for x in row] for row in np.round(q_deg, 9)],
@@ -92,12 +121,17 @@ def plan_to_dict(plan: Plan, timings: dict | None = None, include_cost_map: bool
         "flange_to_tcp": _mm_frames(task.resource.tool.flange_to_tcp),
         "tcp_frames": _mm_frames(path.tcp_frames),
         "process_force_n": np.round(path.force_base_n, 9).tolist(),
-        "tcp_deviation_mm": [[_num(x) for x in row] for row in np.round(m_to_mm(path.deviation_m), 9)],
+        "tcp_deviation_mm": _vectors(path.deviation_m),
+        "tcp_deviation_parts_mm": {"offset": _vectors(path.parts.offset_m), "weight": _vectors(path.parts.weight_m),
+                                   "process": _vectors(path.parts.process_m)},
+        "tcp_deviation_product_mm": _vectors(path.deviation_product_m),
         "state_cost_mm": [_num(x) for x in np.round(path.cost_mm, 9)],
         "timings": all_timings,
         "summary": summary,
         "baseline_path": _path_arrays(plan.baseline),
     }
+    if plan.baselines.get("constant_heading") is not None:
+        doc["constant_heading_path"] = _path_arrays(plan.baselines["constant_heading"])
     if include_cost_map:
         g = plan.grid
         doc["cost_map"] = {"k": g.k.tolist(), "dalpha_deg": np.round(rad_to_deg(g.dalpha), 9).tolist(),

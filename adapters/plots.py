@@ -56,34 +56,54 @@ def costmap_png(doc: dict) -> bytes:
                    extent=[k[0], k[-1], a[0], a[-1]])
     fig.colorbar(im, ax=ax, label="state cost |dx| (mm)")
     sm = doc["summary"]
-    for rmp, style, label in ((doc["baseline_path"]["rmp_path"], dict(color="white", ls="--", lw=1.2), "baseline delta-alpha = 0"),
-                              (doc["rmp_path"], dict(color="red", lw=1.6), f"planned ({sm['planner']}, {sm['objective']})")):
+    paths = [(doc["baseline_path"]["rmp_path"], dict(color="white", ls="--", lw=1.2), "delta-alpha = 0 (paper)")]
+    if "constant_heading_path" in doc:
+        paths.append((doc["constant_heading_path"]["rmp_path"], dict(color="orange", ls="-.", lw=1.2),
+                      f"best constant heading ({sm['baselines']['constant_heading']['heading_deg']:.0f} deg)"))
+    paths.append((doc["rmp_path"], dict(color="red", lw=1.6), f"planned ({sm['planner']}, {sm['objective']})"))
+    for rmp, style, label in paths:
         r = _arr(rmp)
         ax.plot(*_wrap_breaks(r[:, 0], r[:, 1]), label=label, **style)
     _corners(ax, doc)
     ax.set_xlabel("k (product DoF)")
     ax.set_ylabel("delta-alpha (deg)")
-    ax.set_title(f"RMP cost map ({sm.get('torque_unit', '?')} reading); grey: invalid states")
+    ax.set_title(f"RMP cost map ({sm.get('compliance_units', '?')} reading); grey: invalid states")
     ax.legend(loc="upper right", fontsize=8)
     return _png(plt, fig)
 
 
 def deviation_png(doc: dict) -> bytes:
-    """dx, dy, dz along k, planned (solid) and baseline (dotted)."""
+    """The deviation along k in the part's terms (seed Figure 14, as contour, depth and feed errors) and
+    the part the process force adds, planned (solid) against the headline baseline (dotted)."""
     plt = _figure()
-    fig, ax = plt.subplots(figsize=(10, 4.5), dpi=110)
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(10, 7.5), dpi=110, sharex=True)
     sm = doc["summary"]
-    pk, pd = _arr(doc["rmp_path"])[:, 0], _arr(doc["tcp_deviation_mm"])
-    bk, bd = _arr(doc["baseline_path"]["rmp_path"])[:, 0], _arr(doc["baseline_path"]["tcp_deviation_mm"])
-    for j, (name, color) in enumerate((("dx", "tab:red"), ("dy", "tab:green"), ("dz", "tab:blue"))):
+    against = sm.get("improvement_against", "delta_alpha_zero")
+    ref = doc.get("constant_heading_path") if against == "constant_heading" else doc["baseline_path"]
+    ref_name = "constant heading" if against == "constant_heading" else "delta-alpha = 0"
+    pk = _arr(doc["rmp_path"])[:, 0]
+    rk = _arr(ref["rmp_path"])[:, 0]
+    pd, rd = _arr(doc["tcp_deviation_product_mm"]), _arr(ref["tcp_deviation_product_mm"])
+    for j, (name, color) in enumerate((("feed", "tab:green"), ("contour", "tab:red"), ("depth", "tab:blue"))):
         ax.plot(pk, pd[:, j], color=color, label=f"{name} planned")
-        ax.plot(bk, bd[:, j], color=color, ls=":", lw=1, label=f"{name} baseline")
+        ax.plot(rk, rd[:, j], color=color, ls=":", lw=1, label=f"{name} {ref_name}")
     _corners(ax, doc)
-    b = sm["baseline"]
-    ax.set_xlabel("k (product DoF)")
-    ax.set_ylabel("TCP deviation (mm, robot base frame)")
-    ax.set_title(f"Translation deviations: planned max {sm['max_deviation_mm']:.3f} mm, mean {sm['mean_deviation_mm']:.3f} mm; "
-                 f"baseline max {b['max_deviation_mm']:.3f}, mean {b['mean_deviation_mm']:.3f}")
+    ax.set_ylabel("TCP deviation (mm, part frame)")
+    r = sm["baselines"][against] if sm.get("baselines", {}).get(against) else sm["baseline"]
+    ax.set_title(f"|dx|: planned max {sm['max_deviation_mm']:.3f} mm, mean {sm['mean_deviation_mm']:.3f} mm; "
+                 f"{ref_name} max {r['max_deviation_mm']:.3f}, mean {r['mean_deviation_mm']:.3f}", fontsize=10)
     ax.legend(ncol=3, fontsize=8)
     ax.grid(alpha=0.3)
+    parts = doc["tcp_deviation_parts_mm"]
+    for name, color in (("offset", "0.5"), ("weight", "tab:purple"), ("process", "tab:orange")):
+        bx.plot(pk, np.linalg.norm(_arr(parts[name]), axis=1), color=color, label=f"{name} part, planned")
+    bx.plot(rk, np.array([np.nan if x is None else x for x in ref["process_part_mm"]]), color="tab:orange", ls=":",
+            lw=1, label=f"process part, {ref_name}")
+    _corners(bx, doc)
+    bx.set_xlabel("k (product DoF)")
+    bx.set_ylabel("|part of dx| (mm)")
+    bx.set_title(f"by load ({sm.get('compliance_units', '?')} reading, {sm.get('force_model', '?')} force): the offset "
+                 "of Eq. 6 and the weight sag are static; the process part is what planning acts on", fontsize=9)
+    bx.legend(ncol=2, fontsize=8)
+    bx.grid(alpha=0.3)
     return _png(plt, fig)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from stiffmill.core.errors import InputError
-from stiffmill.core.force import CuttingParameters, material
+from stiffmill.core.force import CuttingParameters, Material, material
 from stiffmill.core.process import AXES, FrameConstraint, ProcessFrameConstraints, ProcessModel
 from stiffmill.core.product import Edge, ProductModel
 from stiffmill.core.task import MillingTask
@@ -74,6 +74,39 @@ def _constraint(axis: str, doc: _Doc) -> FrameConstraint:
                            None if hi is None else float(conv(doc.number(f"max_{unit}"))))
 
 
+def _material(proc: _Doc, source: str) -> Material:
+    """``material``: a name from the table (``"ST-37"``) or an object with the coefficients, e.g.
+    ``{"name": "my steel", "kc1_1_n_mm2": 1800, "mc": 0.2, "radial_ratio": 0.35}`` (a ``name`` alone looks
+    the table up; coefficients given beside it replace the table's)."""
+    raw = proc.get("material")
+    if isinstance(raw, str):
+        return material(raw)
+    m = _Doc(raw, f"{proc.where}.material")
+    known = {"name", "kc1_1_n_mm2", "mc", "radial_ratio", "axial_ratio", "source"}
+    unknown = sorted(set(m.data) - known)
+    if unknown:
+        raise InputError(f"{m.where}.{unknown[0]}", m.data[unknown[0]], f"unknown field; use {', '.join(sorted(known))}")
+    base = None
+    if "name" in m.data and not {"kc1_1_n_mm2", "mc", "radial_ratio"} <= set(m.data):
+        try:
+            base = material(m.get("name"))
+        except InputError:
+            if not set(m.data) & {"kc1_1_n_mm2", "mc", "radial_ratio"}:
+                raise  # a name alone: say it is not in the table
+    def coefficient(key: str, fallback):
+        if key in m.data:
+            return m.number(key)
+        if fallback is None:
+            raise InputError(f"{m.where}.{key}", None, "is missing (give it, or the name of a known material)")
+        return fallback
+    return Material(str(m.get("name", "custom")),
+                    coefficient("kc1_1_n_mm2", base and base.kc1_1_n_mm2),
+                    coefficient("mc", base and base.mc),
+                    coefficient("radial_ratio", base and base.radial_ratio),
+                    str(m.get("source", f"given in {source}")),
+                    coefficient("axial_ratio", base.axial_ratio if base else 0.0))
+
+
 def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = None) -> TaskFile:
     """Build a task from a parsed ``stiffmill.task/1`` document; errors name ``source`` and the field."""
     try:
@@ -104,6 +137,8 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
             teeth=teeth,
             tool_diameter_m=float(mm_to_m(proc.number("tool_diameter_mm"))),
             width_of_cut_m=None if ae is None else float(mm_to_m(proc.number("width_of_cut_mm"))),
+            milling_mode=str(proc.get("milling_mode", "down")),
+            spindle_direction=str(proc.get("spindle_direction", "cw")),
         )
         fc = proc.get("frame_constraints", {})
         fc_doc = _Doc(fc, f"{proc.where}.frame_constraints")
@@ -112,9 +147,9 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
             raise InputError(f"{fc_doc.where}", sorted(unknown)[0], f"unknown axis; use {', '.join(AXES)}")
         # axes the file leaves out keep Listing 1's defaults (A a full-turn Range, the others Fixed at 0)
         constraints = ProcessFrameConstraints(**{a: _constraint(a, fc_doc.sub(a)) for a in AXES if a in fc})
-        process = ProcessModel(cutting, material(proc.get("material")), constraints,
+        process = ProcessModel(cutting, _material(proc, source), constraints,
                                tuple(proc.vector("force_direction", [-1.0, 0.0, 0.0])),
-                               str(proc.get("teeth_engaged", "paper")))
+                               str(proc.get("teeth_engaged", "paper")), str(proc.get("force_model", "mechanistic")))
 
         resd = root.sub("resource")
         base = resd.get("base_in_world", None)
@@ -125,7 +160,15 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
         robot = resd.get("robot")
         if base_dir is not None and (base_dir / str(robot)).is_dir():
             robot = base_dir / str(robot)
-        resource = load_resource(robot, str(resd.get("tool")), base_t, resd.get("torque_unit", None))
+        if "torque_unit" in resd.data:
+            raise InputError(f"{resd.where}.torque_unit", resd.get("torque_unit"),
+                             "is replaced by compliance_units (e.g. \"N.mm/deg\"): the reading of both table units")
+        units = resd.get("compliance_units", None)
+        if units is not None:
+            from stiffmill.core.compliance import parse_compliance_units
+
+            parse_compliance_units(units, f"{resd.where}.compliance_units")
+        resource = load_resource(robot, str(resd.get("tool")), base_t, units)
         cfg = resd.get("configuration", 2)
         if isinstance(cfg, bool) or not isinstance(cfg, int) or not 0 <= cfg <= 7:
             raise InputError(f"{resd.where}.configuration", cfg, "must be a KUKA Status 0..7")

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from stiffmill.core.compliance import COEFFICIENT_NAMES
+from stiffmill.core.force import MATERIALS
 from stiffmill.core.frames import rpy_from_matrix
 from stiffmill.core.task import MillingTask
 
@@ -160,6 +161,17 @@ def aml_document(task: MillingTask, configuration: int, file_name: str, files: d
     w.attr(pe, "ToolDiameter", c.tool_diameter_m * 1e3, "mm")
     if c.width_of_cut_m != c.tool_diameter_m:
         w.attr(pe, "WidthOfCut", c.width_of_cut_m * 1e3, "mm")
+    w.attr(pe, "MillingMode", c.milling_mode, dtype="xs:string")
+    w.attr(pe, "SpindleDirection", c.spindle_direction, dtype="xs:string")
+    w.attr(pe, "ForceModel", proc.force_model, dtype="xs:string")
+    m = proc.material
+    if MATERIALS.get(m.name) != m:  # not the table's entry of that name: write the coefficients out
+        cc = w.attr(pe, "CuttingCoefficients")
+        w.attr(cc, "kc1_1", m.kc1_1_n_mm2, "N/mm^2")
+        w.attr(cc, "mc", m.mc)
+        w.attr(cc, "RadialRatio", m.radial_ratio)
+        w.attr(cc, "AxialRatio", m.axial_ratio)
+        w.attr(cc, "Source", m.source, dtype="xs:string")
     w.vec(pe, "ForceDirection", proc.force_direction)
     w.attr(pe, "TeethEngaged", proc.teeth_engaged, dtype="xs:string")
     if "process" not in files:
@@ -203,6 +215,7 @@ def aml_document(task: MillingTask, configuration: int, file_name: str, files: d
     comp = res.compliance
     ca = w.attr(re_, "JointCompliance")
     w.attr(ca, "TorqueUnit", comp.torque_unit, dtype="xs:string")
+    w.attr(ca, "DeflectionUnit", comp.deflection_unit, dtype="xs:string")
     for j in range(6):
         ax = w.attr(ca, f"A{j + 1}")
         for n, v in zip(COEFFICIENT_NAMES, comp.coefficients[j]):

@@ -9,14 +9,17 @@ stiffmill reads (and :mod:`stiffmill.aml.export` writes) this shape, CAEX 2.15 o
   (derived from Product) carrying ``StartPoint``, ``EndPoint`` (x, y, z; length unit), ``ToolDirection``,
   optionally ``FeedDirection`` (x, y, z) and ``Sequence`` (the user's order; document order otherwise).
 * **Process**: an InternalElement with the role ``.../Process`` carrying ``SpindleSpeed``, ``FeedRate``,
-  ``DepthOfCut``, ``NrToolTeeth``, ``ToolDiameter``, optionally ``WidthOfCut``, ``ForceDirection``,
-  ``TeethEngaged`` and ``ProcessFrameConstraints`` (``X_FrameConstraint`` .. ``C_FrameConstraint``, each with
+  ``DepthOfCut``, ``NrToolTeeth``, ``ToolDiameter``, optionally ``WidthOfCut``, ``MillingMode`` (up/down),
+  ``SpindleDirection`` (cw = M03, ccw = M04), ``ForceModel`` (mechanistic, the default, or paper),
+  ``CuttingCoefficients`` (``kc1_1`` in a stress unit, ``mc``, ``RadialRatio``, optionally ``AxialRatio``: the
+  work material's, replacing the table's for ``Material``), ``ForceDirection`` and ``TeethEngaged`` (paper
+  model only) and ``ProcessFrameConstraints`` (``X_FrameConstraint`` .. ``C_FrameConstraint``, each with
   ``Type`` Fixed/Range, ``Value`` and a Constraint with RequiredMin/MaxValue) -- or an ``ExternalDataReference``
   to the seed's Listing-1 XML (``MIMEType`` ``application/xml``), whose values the attributes complete.
 * **Resource**: an InternalElement with the role ``.../Resource`` (or DMI ``Robot``) with the robot's URDF as an
   ``ExternalDataReference`` (a ``.urdf`` refURI), ``BaseFrame``, ``Configuration`` (KUKA Status), ``FlangeLink``,
   ``OPW``, ``MassTable`` (per URDF joint: ``Mass``, ``CenterOfMass``, ``Frame``) and ``JointCompliance``
-  (``TorqueUnit``; per axis ``A1`` .. ``A6``: ``S_a`` .. ``S_h``, ``S_min``, ``S_max``); its tool a child
+  (``TorqueUnit`` N.m or N.mm and ``DeflectionUnit`` rad or deg -- the reading of the tables; per axis ``A1`` .. ``A6``: ``S_a`` .. ``S_h``, ``S_min``, ``S_max``); its tool a child
   InternalElement with the role ``Tool`` (or any child with ``FlangeToTCP``): ``FlangeToTCP``, ``Mass``,
   ``CenterOfMass``.
 * **Links**: PPRConnector ExternalInterfaces joined by InternalLinks relate product - process - resource.
@@ -35,7 +38,7 @@ import numpy as np
 
 from stiffmill.core.compliance import COEFFICIENT_NAMES, JointCompliance
 from stiffmill.core.errors import InputError
-from stiffmill.core.force import CuttingParameters, material
+from stiffmill.core.force import CuttingParameters, Material, material
 from stiffmill.core.frames import rpy_matrix, transform
 from stiffmill.core.process import AXES, FrameConstraint, ProcessFrameConstraints, ProcessModel
 from stiffmill.core.product import Edge, ProductModel, Workpiece
@@ -325,6 +328,18 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict):
         r.fail(e, "no Material is given (on the product or the process)")
     force_dir = r.vector(e, "ForceDirection", "none", required=False) or [-1.0, 0.0, 0.0]
     teeth_engaged = r.text(e, "TeethEngaged", required=False, default="paper")
+    force_model = r.text(e, "ForceModel", required=False, default="mechanistic")
+    values["milling_mode"] = r.text(e, "MillingMode", required=False, default="down")
+    values["spindle_direction"] = r.text(e, "SpindleDirection", required=False, default="cw")
+    coeffs = None
+    cc = r.attr(e, "CuttingCoefficients", required=False)
+    if cc is not None:
+        kc = r.number(cc, "kc1_1", "stress")
+        mc = r.number(cc, "mc", "none")
+        radial = r.number(cc, "RadialRatio", "none")
+        axial = r.number(cc, "AxialRatio", "none", required=False, default=0.0)
+        if None not in (kc, mc, radial, axial):
+            coeffs = (kc / 1e6, mc, radial, axial)
     if r.problems:
         return None
     fcs = {}
@@ -337,10 +352,14 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict):
             fcs[axis] = fc
     frame = r.core(e, lambda: ProcessFrameConstraints(**fcs))
     cutting = r.core(e, lambda: CuttingParameters(**values))
-    mat = r.core(e.attr("Material") or e, lambda: material(mat_name))
+    if coeffs is None:
+        mat = r.core(e.attr("Material") or e, lambda: material(mat_name))
+    else:
+        source = r.text(cc, "Source", required=False) or f"CuttingCoefficients of {e.path} in {Path(r.doc.file).name}"
+        mat = r.core(cc, lambda: Material(mat_name or "custom", coeffs[0], coeffs[1], coeffs[2], source, coeffs[3]))
     if None in (frame, cutting, mat):
         return None
-    return r.core(e, lambda: ProcessModel(cutting, mat, frame, tuple(force_dir), teeth_engaged))
+    return r.core(e, lambda: ProcessModel(cutting, mat, frame, tuple(force_dir), teeth_engaged, force_model))
 
 
 def _resource(r: _Reader, e: Element, files: dict):
@@ -385,6 +404,7 @@ def _resource(r: _Reader, e: Element, files: dict):
     ca = r.attr(robot_el, "JointCompliance")
     if ca is not None:
         unit = r.text(ca, "TorqueUnit")
+        dunit = r.text(ca, "DeflectionUnit")
         rows, lo, hi = [], [], []
         for j in range(1, 7):
             axis = ca.get(f"A{j}")
@@ -394,8 +414,8 @@ def _resource(r: _Reader, e: Element, files: dict):
             rows.append([r.number(axis, n, "none") for n in COEFFICIENT_NAMES])
             lo.append(r.number(axis, "S_min", "none"))
             hi.append(r.number(axis, "S_max", "none"))
-        if len(rows) == 6 and all(None not in row for row in rows) and None not in lo + hi and unit:
-            comp = r.core(ca, lambda: JointCompliance(np.array(rows), np.array(lo), np.array(hi), unit))
+        if len(rows) == 6 and all(None not in row for row in rows) and None not in lo + hi and unit and dunit:
+            comp = r.core(ca, lambda: JointCompliance(np.array(rows), np.array(lo), np.array(hi), unit, dunit))
     tool_el = next((x for x in robot_el.walk() if x is not robot_el and (doc.has_role(x, "Tool") or x.attr("FlangeToTCP"))), None)
     tool = None
     if tool_el is None:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stiffmill.core.compliance import COMPLIANCE_UNITS
 from stiffmill.core.errors import InputError, StiffmillError
 
 EXAMPLES = """examples:
@@ -17,12 +18,12 @@ EXAMPLES = """examples:
   stiffmill plan examples/square/task.json --out out/square
   stiffmill plan examples/square/task.json --out out/trrt --planner trrt --seed 7
   stiffmill demo examples/square/task.json
-  stiffmill demo examples/square/task.json --torque-unit N.mm --dalpha-step-deg 2
+  stiffmill demo examples/square/task.json --compliance-units N.m/rad --dalpha-step-deg 2
   stiffmill state examples/square/task.json --k 150 --dalpha-deg 30
 """
 
 
-def _load(path: str, torque_unit: str | None):
+def _load(path: str, compliance_units: str | None):
     """A task file: an AML project (.aml) or a stiffmill task (.json)."""
     from dataclasses import replace
 
@@ -44,16 +45,17 @@ def _load(path: str, torque_unit: str | None):
         tf = TaskFile(task, cfg, path)
     else:
         tf = load_task(path)
-    if torque_unit:
+    if compliance_units:
         res = tf.task.resource
-        tf = replace(tf, task=replace(tf.task, resource=replace(res, compliance=res.compliance.with_torque_unit(torque_unit))))
+        comp = res.compliance.with_units(compliance_units, "--compliance-units")
+        tf = replace(tf, task=replace(tf.task, resource=replace(res, compliance=comp)))
     return tf
 
 
 def cmd_demo(args) -> int:
     from stiffmill.plugin.demo import format_summary, summarise_cost_map
 
-    tf = _load(args.task, args.torque_unit)
+    tf = _load(args.task, args.compliance_units)
     cfg = tf.configuration if args.configuration is None else args.configuration
     s = summarise_cost_map(tf.task, cfg, args.k_step, args.dalpha_step_deg)
     print(format_summary(tf.task, cfg, s))
@@ -63,9 +65,9 @@ def cmd_demo(args) -> int:
 def cmd_state(args) -> int:
     from stiffmill.core.cost import StateStatus, state_cost
 
-    tf = _load(args.task, args.torque_unit)
+    tf = _load(args.task, args.compliance_units)
     cfg = tf.configuration if args.configuration is None else args.configuration
-    s = state_cost(tf.task, args.k, np.radians(args.dalpha_deg), cfg)
+    s = state_cost(tf.task, args.k, np.radians(args.dalpha_deg), cfg, parts=True)
     status = StateStatus(int(s.status[0]))
     print(f"state k = {args.k:g}, delta-alpha = {args.dalpha_deg:g} deg, configuration {cfg}: {status.name}")
     if status is StateStatus.VALID:
@@ -74,7 +76,14 @@ def cmd_state(args) -> int:
         print("  tau (N.m)     ", np.array2string(s.tau_nm[0], precision=2, suppress_small=True))
         print("  dq (mrad)     ", np.array2string(s.dq[0] * 1e3, precision=4, suppress_small=True))
         print("  dx (mm)       ", np.array2string(s.deviation_m[0] * 1e3, precision=4, suppress_small=True))
-        print(f"  state cost    {s.cost_m[0] * 1e3:.4f} mm")
+        for name in ("offset", "weight", "process"):
+            v = getattr(s.parts, f"{name}_m")[0] * 1e3
+            print(f"    {name + ' part':<12s}", np.array2string(v, precision=4, suppress_small=True),
+                  f"|{np.linalg.norm(v):.4f}|")
+        d = s.deviation_product_m[0] * 1e3
+        print(f"  in the part   feed {d[0]:.4f}, contour {d[1]:.4f}, depth {d[2]:.4f} mm")
+        print(f"  state cost    {s.cost_m[0] * 1e3:.4f} mm  (compliance read in {tf.task.resource.compliance.units}, "
+              f"force model {tf.task.process.force_model})")
     return 0 if status is StateStatus.VALID else 3
 
 
@@ -93,7 +102,7 @@ def cmd_plan(args) -> int:
                   f"  ({time.perf_counter() - started:.2f} s)", file=sys.stderr, flush=True)
 
     t0 = time.perf_counter()
-    tf = _load(args.task, args.torque_unit)
+    tf = _load(args.task, args.compliance_units)
     t_import = time.perf_counter() - t0
     progress("import", 1.0)
     cfg = tf.configuration if args.configuration is None else args.configuration
@@ -126,18 +135,38 @@ def cmd_export(args) -> int:
     return 0
 
 
+def _figures_line(label: str, path) -> str:
+    f = path.figure
+    return (f"  {label:<26s} max {path.max_deviation_mm:6.3f}  mean {path.mean_deviation_mm:6.3f}  "
+            f"contour {f('contour'):6.3f}  depth {f('depth'):6.3f}  process {f('process'):6.3f}  weight {f('weight'):6.3f}"
+            f"  offset {f('offset'):6.3f}")
+
+
 def format_plan_summary(plan) -> str:
     p, b = plan.path, plan.baseline
-    imp = plan.improvement
     o = plan.options
+    t = plan.task
+    force = t.process.force_product_n
     lines = [
         f"planned with {o.planner} ({o.objective}, seed {o.seed}) in {plan.planning_time_s:.3f} s; "
-        f"cost map {plan.timings['cost_map']:.3f} s; torque unit {plan.task.resource.compliance.torque_unit}",
-        f"  deviation  optimised: max {p.max_deviation_mm:.3f} mm, mean {p.mean_deviation_mm:.3f} mm, "
-        f"mechanical work {p.mechanical_work:.4f}",
-        f"  deviation  baseline delta-alpha = 0: max {b.max_deviation_mm:.3f} mm, mean {b.mean_deviation_mm:.3f} mm",
-        f"  improvement: max {imp['max_deviation']:.1f} %, mean {imp['mean_deviation']:.1f} %",
+        f"cost map {plan.timings['cost_map']:.3f} s; compliance read in {t.resource.compliance.units}; "
+        f"force model {t.process.force_model}: ({force[0]:.1f}, {force[1]:.1f}, {force[2]:.1f}) N "
+        "(feed, cross-feed, tool axis)",
+        "  deviation (mm; contour, depth, process, weight, offset: means over k)",
+        _figures_line("optimised", p),
     ]
+    names = {"constant_heading": "best constant heading", "delta_alpha_zero": "delta-alpha = 0 (paper)",
+             "input_orientation": "input orientation"}
+    for key, label in names.items():
+        ref = plan.baselines.get(key)
+        if ref is None:
+            continue
+        if key == "constant_heading":
+            label = f"constant heading {plan.constant_heading_deg:.0f} deg"
+        imp = plan.improvement_over(key)
+        lines.append(_figures_line(label, ref) + f"   -> plan: max {imp['max_deviation']:+.1f} %, "
+                     f"mean {imp['mean_deviation']:+.1f} %, {o.objective} {imp['objective']:+.1f} %")
+    lines.append(f"  {plan.gain_note}")
     for name, path in (("optimised", p), ("baseline", b)):
         if path.stops:
             lines.append(f"  {name}: stops at corners to turn the spindle: " + ", ".join(
@@ -197,10 +226,11 @@ def cmd_request(args) -> int:
 
     # client mode: it reaches the workers whether it connects to a service directly or through a router
     cfg = zenoh_config("client", [], args.connect or ([] if args.config else [DEFAULT_ENDPOINT]), args.config)
-    options = {"planner": args.planner, "objective": args.objective, "seed": args.seed,
-               "time_limit_s": args.time_limit, "include_cost_map": True}
-    if args.torque_unit:
-        options["torque_unit"] = args.torque_unit
+    options = {"planner": args.planner, "seed": args.seed, "time_limit_s": args.time_limit, "include_cost_map": True}
+    if args.objective:
+        options["objective"] = args.objective
+    if args.compliance_units:
+        options["compliance_units"] = args.compliance_units
     show = sys.stderr.isatty()
 
     def progress(msg):
@@ -220,8 +250,9 @@ def cmd_request(args) -> int:
     written = write_outputs(files_from_document(doc, Path(args.task).stem), args.out)
     sm = doc["summary"]
     print(f"planned by worker {meta.get('worker')} in {meta.get('planning_time_s', 0):.3f} s: max {sm['max_deviation_mm']:.3f} mm, "
-          f"mean {sm['mean_deviation_mm']:.3f} mm (baseline {sm['baseline']['max_deviation_mm']:.3f} / "
+          f"mean {sm['mean_deviation_mm']:.3f} mm (delta-alpha = 0: {sm['baseline']['max_deviation_mm']:.3f} / "
           f"{sm['baseline']['mean_deviation_mm']:.3f} mm)")
+    print(f"  {sm.get('gain_note', '')}")
     print(f"wrote {', '.join(p.name for p in written)} to {args.out}")
     return 0
 
@@ -229,12 +260,27 @@ def cmd_request(args) -> int:
 def cmd_fmu(args) -> int:
     from stiffmill.adapters.fmu_build import build_fmu
 
-    tf = _load(args.task, args.torque_unit)
+    tf = _load(args.task, args.compliance_units)
     path = build_fmu(tf.task.resource, args.out, fmi=args.fmi)
     res = tf.task.resource
     print(f"wrote {path}: FMI {args.fmi}.0 Model Exchange + Co-Simulation, {res.robot.name} with tool "
-          f"{res.tool.name}, compliance read in {res.compliance.torque_unit}")
+          f"{res.tool.name}, compliance read in {res.compliance.units}")
     return 0
+
+
+def _objective_option(sp):
+    from stiffmill.core.planning.objectives import DEFAULT_OBJECTIVE, OBJECTIVES
+
+    sp.add_argument("--objective", choices=OBJECTIVES, default=None,
+                    help="what the DP minimises: mean or max deviation, the mean contour (across the path) or depth "
+                         "(along the tool axis) error, the mean process part, or the mechanical work of Eq. 12 "
+                         f"(T-RRT's, its only one); default {DEFAULT_OBJECTIVE} for the DP")
+
+
+def _units_option(sp):
+    sp.add_argument("--compliance-units", choices=COMPLIANCE_UNITS, metavar="TORQUE/DEFLECTION",
+                    help="reading of the compliance tables (Tables 1-2): " + ", ".join(COMPLIANCE_UNITS)
+                         + " (default: the resource's, N.mm/deg for the bundled robot)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -244,7 +290,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     def common(sp):
         sp.add_argument("task", help="task file: an AML project (.aml, or zipped as .amlx/.zip) or a stiffmill task (.json)")
-        sp.add_argument("--torque-unit", choices=["N.m", "N.mm"], help="reading of the compliance tables")
+        _units_option(sp)
         sp.add_argument("--configuration", type=int, choices=range(8), metavar="0..7",
                         help="KUKA Status of the IK branch (default: the task's)")
 
@@ -274,10 +320,10 @@ def build_parser() -> argparse.ArgumentParser:
     rq.add_argument("--config")
     rq.add_argument("--out", required=True)
     rq.add_argument("--planner", choices=["dp", "trrt"], default="dp")
-    rq.add_argument("--objective", choices=["mechanical-work", "mean", "max"], default="mechanical-work")
+    _objective_option(rq)
     rq.add_argument("--seed", type=int, default=1)
     rq.add_argument("--time-limit", type=float, default=10.0)
-    rq.add_argument("--torque-unit", choices=["N.m", "N.mm"])
+    _units_option(rq)
     rq.add_argument("--timeout", type=float, default=120.0, help="seconds to wait for the plan (default 120)")
     rq.set_defaults(func=cmd_request)
 
@@ -285,7 +331,7 @@ def build_parser() -> argparse.ArgumentParser:
     fm.add_argument("task", help="an AML project (.aml) or a stiffmill task (.json)")
     fm.add_argument("-o", "--out", required=True, help="the .fmu file to write")
     fm.add_argument("--fmi", type=int, choices=[2, 3], default=2, help="FMI version (default 2)")
-    fm.add_argument("--torque-unit", choices=["N.m", "N.mm"], help="reading of the compliance tables")
+    _units_option(fm)
     fm.set_defaults(func=cmd_fmu)
 
     ins = sub.add_parser("inspect", help="print the PPR structure of any CAEX/AML file")
@@ -302,7 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
     common(pl)
     pl.add_argument("--out", required=True, help="output folder (created; files in it are replaced whole)")
     pl.add_argument("--planner", choices=["dp", "trrt"], default="dp")
-    pl.add_argument("--objective", choices=["mechanical-work", "mean", "max"], default="mechanical-work")
+    _objective_option(pl)
     pl.add_argument("--seed", type=int, default=1)
     pl.add_argument("--time-limit", type=float, default=10.0, help="T-RRT time limit in s (default 10)")
     pl.add_argument("--k-step", type=float, default=1.0)

@@ -62,6 +62,17 @@ def summarise_cost_map(task: MillingTask, configuration: int, k_step: float = 1.
         map_min_mm=_stat(np.nanmin, cm.cost_m), map_max_mm=_stat(np.nanmax, cm.cost_m), cost_map=cm)
 
 
+def _force_line(p) -> str:
+    f = p.force_product_n
+    if p.force_model == "paper":
+        return (f"F {p.force_magnitude_n:.1f} N (paper model, {p.teeth_engaged}), direction {list(p.force_direction)} "
+                "in the product frame")
+    m = p.material
+    return (f"F {p.force_magnitude_n:.1f} N (mechanistic mean force, K_r/K_t {m.radial_ratio:g}, "
+            f"{p.cutting.milling_mode} milling, spindle {p.cutting.spindle_direction}): feed {f[0]:.1f}, "
+            f"cross-feed {f[1]:.1f}, axial {f[2]:.1f} N")
+
+
 def format_summary(task: MillingTask, configuration: int, s: CostMapSummary) -> str:
     """A short human-readable report of the task's process force and its state-cost map."""
     p = task.process
@@ -75,9 +86,9 @@ def format_summary(task: MillingTask, configuration: int, s: CostMapSummary) -> 
         f"a_e {c.width_of_cut_m * 1e3:g} mm, d {c.tool_diameter_m * 1e3:g} mm, z {c.teeth}",
         f"    V_c {cutting_speed_m_s(c) * 60:.2f} m/min, f_z {feed_per_tooth_m(c) * 1e3:.4f} mm, "
         f"dphi {np.degrees(entry_angle_rad(c)):.1f} deg, h_m {mean_chip_thickness_m(c) * 1e3:.4f} mm, "
-        f"K_c {specific_cutting_force_n_m2(p.material, mean_chip_thickness_m(c)) / 1e6:.0f} N/mm^2, "
-        f"F {p.force_magnitude_n:.1f} N ({p.teeth_engaged}), direction {list(p.force_direction)} in the product frame",
-        f"  resource: {res.robot.name}, tool {res.tool.name}, compliance torque unit {res.compliance.torque_unit}, "
+        f"K_c {specific_cutting_force_n_m2(p.material, mean_chip_thickness_m(c)) / 1e6:.0f} N/mm^2",
+        f"    {_force_line(p)}",
+        f"  resource: {res.robot.name}, tool {res.tool.name}, compliance read in {res.compliance.units}, "
         f"configuration (KUKA Status) {configuration}",
         f"state cost over {s.cost_map.k.size} k x {s.cost_map.dalpha.size} delta-alpha = {s.states} states "
         f"in {s.seconds:.3f} s ({s.states / s.seconds:,.0f} states/s)",

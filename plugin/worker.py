@@ -26,9 +26,10 @@ def plan_request(payload: bytes, encoding: str, options: dict, progress=None) ->
 
     task, cfg = load_project(payload, encoding)
     o = dict(options)
-    if "torque_unit" in o:
+    if "compliance_units" in o:
         res = task.resource
-        task = replace(task, resource=replace(res, compliance=res.compliance.with_torque_unit(o.pop("torque_unit"))))
+        comp = res.compliance.with_units(o.pop("compliance_units"), "options.compliance_units")
+        task = replace(task, resource=replace(res, compliance=comp))
     cfg = o.pop("configuration", cfg)
     include_map = bool(o.pop("include_cost_map", False))
     o.pop("timeout_s", None)

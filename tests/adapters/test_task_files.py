@@ -59,7 +59,15 @@ def doc(square_path):
     (lambda d: d["resource"].__setitem__("tool", "laser"), "unknown tool"),
     (lambda d: d["resource"].__setitem__("robot", "kr5"), "resource.robot"),
     (lambda d: d["resource"].__setitem__("configuration", 9), "configuration"),
-    (lambda d: d["resource"].__setitem__("torque_unit", "lbf.in"), "torque_unit"),
+    (lambda d: d["resource"].__setitem__("torque_unit", "N.mm"), "replaced by compliance_units"),
+    (lambda d: d["resource"].__setitem__("compliance_units", "N.mm/grad"), r"resource.compliance_units = 'N.mm/grad'"),
+    (lambda d: d["process"].__setitem__("material", {"name": "mine", "kc1_1_n_mm2": 1800, "mc": 0.2, "radial_ratio": 0}),
+     "radial_ratio = 0"),
+    (lambda d: d["process"].__setitem__("material", {"name": "mine", "mc": 0.2, "radial_ratio": 0.3}),
+     r"process.material.kc1_1_n_mm2 = None: is missing"),
+    (lambda d: d["process"].__setitem__("material", {"name": "S235JR", "kc": 1}), r"process.material.kc = 1: unknown field"),
+    (lambda d: d["process"].__setitem__("force_model", "magic"), "force_model = 'magic'"),
+    (lambda d: d["process"].__setitem__("milling_mode", "sideways"), "milling_mode = 'sideways'"),
     (lambda d: d.__setitem__("schema", "other/1"), "schema"),
 ])
 def test_bad_task_files_name_file_and_field(tmp_path, doc, mutate, field):
@@ -78,3 +86,39 @@ def test_nan_in_json_and_broken_json(tmp_path, doc):
         load_task(_write(tmp_path, "{ broken"))
     with pytest.raises(InputError, match="cannot be read"):
         load_task(tmp_path / "missing.json")
+
+
+def test_material_coefficients_and_force_model_in_the_task_file(tmp_path, doc):
+    doc["process"]["material"] = {"name": "my steel", "kc1_1_n_mm2": 2000, "mc": 0.25, "radial_ratio": 0.3}
+    doc["process"]["force_model"] = "paper"
+    doc["resource"]["compliance_units"] = "N.m/rad"
+    t = load_task(_write(tmp_path, doc)).task
+    m = t.process.material
+    assert (m.name, m.kc1_1_n_mm2, m.mc, m.radial_ratio, m.axial_ratio) == ("my steel", 2000, 0.25, 0.3, 0.0)
+    assert "task.json" in m.source
+    assert t.process.force_model == "paper"
+    assert t.resource.compliance.units == "N.m/rad"
+    # a table name with one coefficient replaced keeps the others from the table
+    doc["process"]["material"] = {"name": "S235JR", "radial_ratio": 0.5}
+    m = load_task(_write(tmp_path, doc)).task.process.material
+    assert (m.kc1_1_n_mm2, m.mc, m.radial_ratio) == (1780.0, 0.17, 0.5)
+
+
+def test_resource_file_states_both_units(tmp_path):
+    import shutil
+
+    from stiffmill.adapters.resource_files import ROBOTS_DIR, load_compliance
+
+    robot = tmp_path / "robot"
+    shutil.copytree(ROBOTS_DIR / "kuka_kr270_r2700_ultra", robot)
+    doc = json.loads((robot / "resource.json").read_text())
+    assert load_compliance(robot).units == "N.mm/deg"
+    assert load_compliance(robot, "N.m/deg").units == "N.m/deg"
+    del doc["compliance"]["deflection_unit"]
+    (robot / "resource.json").write_text(json.dumps(doc))
+    with pytest.raises(InputError, match=r"compliance.deflection_unit = None: is missing"):
+        load_compliance(robot)
+    doc["compliance"]["deflection_unit"] = "grad"
+    (robot / "resource.json").write_text(json.dumps(doc))
+    with pytest.raises(InputError, match=r"resource.json: compliance.deflection_unit = 'grad'"):
+        load_compliance(robot)

@@ -63,7 +63,7 @@ def assert_same_task(a, b, tol=1e-12):
     np.testing.assert_allclose(ra.compliance.coefficients, rb.compliance.coefficients, rtol=tol)
     np.testing.assert_allclose(ra.compliance.s_min, rb.compliance.s_min)
     np.testing.assert_allclose(ra.compliance.s_max, rb.compliance.s_max)
-    assert ra.compliance.torque_unit == rb.compliance.torque_unit
+    assert ra.compliance.units == rb.compliance.units
     np.testing.assert_allclose(ra.tool.flange_to_tcp, rb.tool.flange_to_tcp, atol=tol)
     assert ra.tool.mass_kg == pytest.approx(rb.tool.mass_kg)
     np.testing.assert_allclose(ra.tool.com_m, rb.tool.com_m, atol=tol)

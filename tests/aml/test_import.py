@@ -114,6 +114,19 @@ def _mutated(project, tmp_path, old, new, count=1):
     ("<Value>square_robot.urdf</Value>", "<Value>missing.urdf</Value>", "does not exist"),
     ('<Attribute Name="Configuration" AttributeDataType="xs:double">\n          <Value>2</Value>',
      '<Attribute Name="Configuration" AttributeDataType="xs:double">\n          <Value>9</Value>', "KUKA Status"),
+    ("<Value>N.mm</Value>", "<Value>lbf.in</Value>", "torque_unit = 'lbf.in'"),
+    ("<Value>deg</Value>", "<Value>grad</Value>", "deflection_unit = 'grad'"),
+    ('<Attribute Name="DeflectionUnit"', '<Attribute Name="DeflUnit"', "'DeflectionUnit' is missing"),
+    ("<Value>mechanistic</Value>", "<Value>magic</Value>", "force_model = 'magic'"),
+    ('<Attribute Name="ForceModel" AttributeDataType="xs:string">',
+     '<Attribute Name="CuttingCoefficients"><Attribute Name="mc"><Value>0.2</Value></Attribute>'
+     '<Attribute Name="RadialRatio"><Value>0.3</Value></Attribute></Attribute>'
+     '<Attribute Name="ForceModel" AttributeDataType="xs:string">', "'kc1_1' is missing"),
+    ('<Attribute Name="ForceModel" AttributeDataType="xs:string">',
+     '<Attribute Name="CuttingCoefficients"><Attribute Name="kc1_1" Unit="N/mm^2"><Value>1800</Value></Attribute>'
+     '<Attribute Name="mc"><Value>0.2</Value></Attribute>'
+     '<Attribute Name="RadialRatio"><Value>-0.3</Value></Attribute></Attribute>'
+     '<Attribute Name="ForceModel" AttributeDataType="xs:string">', "radial_ratio = -0.3"),
 ])
 def test_bad_projects_name_file_line_and_element(project, tmp_path, old, new, message):
     aml = _mutated(project, tmp_path, old, new)
@@ -212,3 +225,14 @@ def test_a_urdf_with_entities_is_refused(project, tmp_path):
     with pytest.raises(AmlError, match="document type declaration") as exc:
         import_aml(aml)
     assert exc.value.problems[0].file == str(urdf)
+
+
+def test_cutting_coefficients_in_aml(project, tmp_path):
+    aml = _mutated(project, tmp_path, '<Attribute Name="ForceModel" AttributeDataType="xs:string">',
+                   '<Attribute Name="CuttingCoefficients"><Attribute Name="kc1_1" Unit="MPa"><Value>1800</Value></Attribute>'
+                   '<Attribute Name="mc"><Value>0.2</Value></Attribute>'
+                   '<Attribute Name="RadialRatio"><Value>0.3</Value></Attribute></Attribute>'
+                   '<Attribute Name="ForceModel" AttributeDataType="xs:string">')
+    m = import_aml(aml).task.process.material
+    assert (m.kc1_1_n_mm2, m.mc, m.radial_ratio, m.axial_ratio) == pytest.approx((1800, 0.2, 0.3, 0.0))
+    assert "CuttingCoefficients" in m.source

@@ -13,7 +13,7 @@ def _run(*args, timeout=120):
 def test_demo_on_the_example(square_path):
     r = _run("demo", str(square_path), "--dalpha-step-deg", "5")
     assert r.returncode == 0, r.stderr
-    assert "F 142.5 N" in r.stdout
+    assert "mechanistic mean force" in r.stdout and "cross-feed" in r.stdout
     assert "401 k x 73 delta-alpha = 29273 states" in r.stdout
     assert "baseline delta-alpha = 0" in r.stdout and "NOT valid" not in r.stdout
 
@@ -22,6 +22,7 @@ def test_state_command(square_path):
     r = _run("state", str(square_path), "--k", "150", "--dalpha-deg", "30")
     assert r.returncode == 0, r.stderr
     assert "VALID" in r.stdout and "state cost" in r.stdout
+    assert "process part" in r.stdout and "weight part" in r.stdout and "contour" in r.stdout
 
 
 def test_bad_input_exits_nonzero_with_one_line(tmp_path):
@@ -38,11 +39,13 @@ def test_plan_writes_outputs_all_or_nothing(square_path, tmp_path):
     out = tmp_path / "out"
     r = _run("plan", str(square_path), "--out", str(out), "--objective", "mean")
     assert r.returncode == 0, r.stderr
-    assert "improvement" in r.stdout
+    assert "best constant heading" in r.stdout or "constant heading" in r.stdout
     doc = json.loads((out / "plan.json").read_text())
     assert doc["summary"]["objective"] == "mean" and doc["summary"]["valid_motion"] is True
+    assert doc["summary"]["compliance_units"] == "N.mm/deg" and doc["summary"]["force_model"] == "mechanistic"
+    assert doc["summary"]["improvement_against"] == "constant_heading"
     rows = (out / "joints.csv").read_text().splitlines()
-    assert len(rows) == 402 and rows[0].startswith("k,dalpha_deg,A1_deg")
+    assert len(rows) == len(doc["rmp_path"]) + 1 and rows[0].startswith("k,dalpha_deg,A1_deg")
     before = (out / "plan.json").read_bytes()
     # a failing run (a task that cannot be planned) leaves the previous outputs untouched
     bad = tmp_path / "bad.json"
@@ -104,7 +107,7 @@ def test_plan_an_aml_project_end_to_end(tmp_path):
     assert "DEF SQUARE( )" in src and src.rstrip().endswith("END")
     tool = parse_e6pos(re.search(r"DECL FRAME SM_TOOL=(\{[^}]*\})", dat).group(1))
     np.testing.assert_allclose([tool["X"], tool["Y"], tool["Z"]], np.array(doc["flange_to_tcp"])[:3, 3], atol=1e-3)
-    assert "improvement" in r.stdout and "baseline: stops at corners" in r.stdout
+    assert "constant heading" in r.stdout and "baseline: stops at corners" in r.stdout
 
 
 def test_inspect_command(tmp_path):
