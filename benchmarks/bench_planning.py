@@ -31,7 +31,7 @@ def _stats(xs) -> str:
 def main(seeds: int, exact_seeds: int, repeats: int) -> None:
     tf = load_task(EXAMPLE)
     space = RmpSpace(tf.task, tf.configuration, ValidityThresholds())
-    print(f"task: {tf.task.name}; configuration {tf.configuration}; torque unit {tf.task.resource.compliance.torque_unit}")
+    print(f"task: {tf.task.name}; configuration {tf.configuration}; compliance read in {tf.task.resource.compliance.units}")
 
     optimum = {}
     for objective in ("mechanical-work", "mean", "max"):
