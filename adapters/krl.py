@@ -67,9 +67,11 @@ def krl_program(doc: dict, name: str = "stiffmill", approach_mm: float = 50.0, p
         f"; predicted deviation: max {sm['max_deviation_mm']:.3f} mm, mean {sm['mean_deviation_mm']:.3f} mm "
         f"(baseline delta-alpha = 0: max {sm['baseline']['max_deviation_mm']:.3f} mm, "
         f"mean {sm['baseline']['mean_deviation_mm']:.3f} mm)",
-        f"; compliance tables read in {sm.get('compliance_units', '?')}",
+        f"; compliance tables read in {sm.get('compliance_units', '?')}; process force model {sm.get('force_model', '?')}",
         "; poses: TCP in the robot base frame ($BASE = robot base), mm and deg",
     ]
+    if sm.get("gain_note"):
+        head.insert(3, f"; {sm['gain_note']}")
     dat = ["&ACCESS RVP", "&REL 1", f"DEFDAT {prog} PUBLIC", *head,
            f"DECL FRAME SM_BASE={frame_text(np.eye(4))}",
            f"DECL FRAME SM_TOOL={frame_text(np.array(doc['flange_to_tcp']))}",

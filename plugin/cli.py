@@ -164,8 +164,9 @@ def format_plan_summary(plan) -> str:
         if key == "constant_heading":
             label = f"constant heading {plan.constant_heading_deg:.0f} deg"
         imp = plan.improvement_over(key)
+        own = "" if o.objective in ("mean", "max", "mechanical-work") else f", {o.objective} {imp['objective']:+.1f} %"
         lines.append(_figures_line(label, ref) + f"   -> plan: max {imp['max_deviation']:+.1f} %, "
-                     f"mean {imp['mean_deviation']:+.1f} %, {o.objective} {imp['objective']:+.1f} %")
+                     f"mean {imp['mean_deviation']:+.1f} %{own}")
     lines.append(f"  {plan.gain_note}")
     for name, path in (("optimised", p), ("baseline", b)):
         if path.stops:
