@@ -212,6 +212,13 @@ def aml_document(task: MillingTask, configuration: int, file_name: str, files: d
             w.frame(ln, "Frame", masses.table_frames[j])
         else:  # in the joint (URDF link) frame
             w.vec(ln, "CenterOfMass", masses.com_m[j] * 1e3, "mm")
+    if res.counterbalance is not None:
+        cb = w.attr(re_, "Counterbalance")
+        w.attr(cb, "Source", res.counterbalance.source, dtype="xs:string")
+        for i, (a, t) in enumerate(zip(res.counterbalance.angles_rad, res.counterbalance.torques_nm)):
+            pt = w.attr(cb, f"P{i + 1}")
+            w.attr(pt, "A2", np.degrees(a), "deg")
+            w.attr(pt, "Torque", t, "N.m")
     comp = res.compliance
     ca = w.attr(re_, "JointCompliance")
     w.attr(ca, "TorqueUnit", comp.torque_unit, dtype="xs:string")

@@ -19,9 +19,10 @@ stiffmill reads (and :mod:`stiffmill.aml.export` writes) this shape, CAEX 2.15 o
 * **Resource**: an InternalElement with the role ``.../Resource`` (or DMI ``Robot``) with the robot's URDF as an
   ``ExternalDataReference`` (a ``.urdf`` refURI), ``BaseFrame``, ``Configuration`` (KUKA Status), ``FlangeLink``,
   ``OPW``, ``MassTable`` (per URDF joint: ``Mass``, ``CenterOfMass``, ``Frame``) and ``JointCompliance``
-  (``TorqueUnit`` N.m or N.mm and ``DeflectionUnit`` rad or deg -- the reading of the tables; per axis ``A1`` .. ``A6``: ``S_a`` .. ``S_h``, ``S_min``, ``S_max``); its tool a child
-  InternalElement with the role ``Tool`` (or any child with ``FlangeToTCP``): ``FlangeToTCP``, ``Mass``,
-  ``CenterOfMass``.
+  (``TorqueUnit`` N.m or N.mm and ``DeflectionUnit`` rad or deg -- the reading of the tables; per axis
+  ``A1`` .. ``A6``: ``S_a`` .. ``S_h``, ``S_min``, ``S_max``), optionally ``Counterbalance`` (points with ``A2``, an
+  angle, and ``Torque``, the A2 counterbalance torque there; ``Source``); its tool a child InternalElement
+  with the role ``Tool`` (or any child with ``FlangeToTCP``): ``FlangeToTCP``, ``Mass``, ``CenterOfMass``.
 * **Links**: PPRConnector ExternalInterfaces joined by InternalLinks relate product - process - resource.
 
 Frames (``BaseFrame``, ``FlangeToTCP``, the mass table's frames) are x, y, z and rx, ry, rz with
@@ -42,7 +43,7 @@ from stiffmill.core.force import CuttingParameters, Material, material
 from stiffmill.core.frames import rpy_matrix, transform
 from stiffmill.core.process import AXES, FrameConstraint, ProcessFrameConstraints, ProcessModel
 from stiffmill.core.product import Edge, ProductModel, Workpiece
-from stiffmill.core.resource import Resource
+from stiffmill.core.resource import Counterbalance, Resource
 from stiffmill.core.robot import LinkMasses, OpwParameters, Robot, Tool, kinematics_from_urdf
 from stiffmill.core.task import MillingTask
 
@@ -430,12 +431,23 @@ def _resource(r: _Reader, e: Element, files: dict):
     cfg = r.number(robot_el, "Configuration", "none", required=False, default=2.0)
     if cfg is not None and (cfg != int(cfg) or not 0 <= cfg <= 7):
         r.fail(robot_el.attr("Configuration"), f"= {cfg:g} is not a KUKA Status 0..7")
+    counterbalance = None
+    cb = r.attr(robot_el, "Counterbalance", required=False)
+    if cb is not None:  # points (any names, e.g. P1, P2, ...), each with the A2 angle and the torque there
+        points = [pt for pt in cb.children if pt.name != "Source"]
+        pts = [(r.number(pt, "A2", "angle"), r.number(pt, "Torque", "torque")) for pt in points]
+        source = r.text(cb, "Source", required=False, default="") or ""
+        if not pts:
+            r.fail(cb, "has no points (child attributes with A2 and Torque)")
+        elif all(a is not None and t is not None for a, t in pts):
+            counterbalance = r.core(cb, lambda: Counterbalance(np.array([a for a, _ in pts]),
+                                                               np.array([t for _, t in pts]), source))
     if any(x is None for x in (kin, opw, masses, comp, tool, base)) or r.problems:
         return None, None
     robot = r.core(robot_el, lambda: Robot(robot_el.name, kin, opw, masses))
     if robot is None:
         return None, None
-    return r.core(robot_el, lambda: Resource(robot, tool, comp, base)), int(cfg)
+    return r.core(robot_el, lambda: Resource(robot, tool, comp, base, counterbalance=counterbalance)), int(cfg)
 
 
 def _is_robot(doc: CaexDocument, e: Element) -> bool:

@@ -122,3 +122,23 @@ def test_resource_file_states_both_units(tmp_path):
     (robot / "resource.json").write_text(json.dumps(doc))
     with pytest.raises(InputError, match=r"resource.json: compliance.deflection_unit = 'grad'"):
         load_compliance(robot)
+
+
+def test_counterbalance_in_the_resource_file(tmp_path):
+    import shutil
+
+    from stiffmill.adapters.resource_files import ROBOTS_DIR
+
+    robot = tmp_path / "robot"
+    shutil.copytree(ROBOTS_DIR / "kuka_kr270_r2700_ultra", robot)
+    assert load_resource(robot).counterbalance is None  # the seed's model has none
+    doc = json.loads((robot / "resource.json").read_text())
+    doc["counterbalance"] = {"angle_deg": [-140, -90, -5], "torque_nm": [-1500, -2600, -4000], "source": "test"}
+    (robot / "resource.json").write_text(json.dumps(doc))
+    cb = load_resource(robot).counterbalance
+    np.testing.assert_allclose(np.degrees(cb.angles_rad), [-140, -90, -5])
+    assert cb.torque_nm(np.radians(-115.0)) == pytest.approx(-2050.0)
+    doc["counterbalance"]["angle_deg"] = [-5, -90, -140]
+    (robot / "resource.json").write_text(json.dumps(doc))
+    with pytest.raises(InputError, match=r"resource.json.counterbalance.*increase strictly"):
+        load_resource(robot)

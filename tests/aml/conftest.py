@@ -64,6 +64,10 @@ def assert_same_task(a, b, tol=1e-12):
     np.testing.assert_allclose(ra.compliance.s_min, rb.compliance.s_min)
     np.testing.assert_allclose(ra.compliance.s_max, rb.compliance.s_max)
     assert ra.compliance.units == rb.compliance.units
+    assert (ra.counterbalance is None) == (rb.counterbalance is None)
+    if ra.counterbalance is not None:
+        np.testing.assert_allclose(ra.counterbalance.angles_rad, rb.counterbalance.angles_rad, rtol=tol)
+        np.testing.assert_allclose(ra.counterbalance.torques_nm, rb.counterbalance.torques_nm, rtol=tol)
     np.testing.assert_allclose(ra.tool.flange_to_tcp, rb.tool.flange_to_tcp, atol=tol)
     assert ra.tool.mass_kg == pytest.approx(rb.tool.mass_kg)
     np.testing.assert_allclose(ra.tool.com_m, rb.tool.com_m, atol=tol)

@@ -61,3 +61,21 @@ def test_shared_examples_are_there_or_skipped():
     if not shared_examples():
         pytest.skip("../shared/aml-examples is not here (a user's clone); the inspect tests above did not run")
     assert len(shared_examples()) >= 6
+
+
+def test_a_counterbalance_survives_export_and_import(project, tmp_path, caex3_schema):
+    from dataclasses import replace
+
+    import numpy as np
+    from lxml import etree
+
+    from stiffmill.core.resource import Counterbalance
+
+    imp = import_aml(project)
+    cb = Counterbalance(np.radians([-140.0, -90.0, -5.0]), np.array([-1500.0, -2600.0, -4000.0]), "test table")
+    task = replace(imp.task, resource=replace(imp.task.resource, counterbalance=cb))
+    out = export_aml(task, imp.configuration, tmp_path, "cb")
+    assert caex3_schema.validate(etree.parse(str(out))), caex3_schema.error_log
+    again = import_aml(out).task
+    assert again.resource.counterbalance.source == "test table"
+    assert_same_task(again, task)

@@ -257,3 +257,17 @@ def test_deviation_parts_against_the_slow_reference(square, k, dalpha_deg):
     plain = state_cost(task, k, math.radians(dalpha_deg), cfg)
     assert plain.parts is None
     np.testing.assert_array_equal(plain.deviation_m, s.deviation_m)
+
+
+def test_a_counterbalance_enters_the_weight_part_only(square):
+    from stiffmill.core.resource import Counterbalance
+
+    task, cfg = square.task, square.configuration
+    cb = Counterbalance(np.radians([-140.0, -5.0]), np.array([-2000.0, -2000.0]))  # a constant -2 kN.m on A2
+    with_cb = replace(task, resource=replace(task.resource, counterbalance=cb))
+    a = state_cost(task, [37.5, 250.0], [0.3, -1.0], cfg, parts=True)
+    b = state_cost(with_cb, [37.5, 250.0], [0.3, -1.0], cfg, parts=True)
+    np.testing.assert_allclose(b.tau_nm - a.tau_nm, [[0, -2000, 0, 0, 0, 0]] * 2, atol=1e-9)
+    np.testing.assert_allclose(b.parts.offset_m, a.parts.offset_m, atol=1e-15)
+    # the A2 weight torque (2.6-4.0 kN.m) is relieved: less weight sag
+    assert np.all(np.linalg.norm(b.parts.weight_m, axis=1) < np.linalg.norm(a.parts.weight_m, axis=1))
