@@ -87,6 +87,25 @@ def test_plan_over_zenoh_equals_the_local_plan(service):
     assert meta["service_time_s"] >= meta["planning_time_s"] > 0
 
 
+def test_options_carry_the_compliance_reading_and_the_objective(service):
+    from dataclasses import replace
+
+    from stiffmill.aml.ppr import import_aml
+    from stiffmill.core.planning import PlanOptions, plan_task
+
+    doc, _ = service.client.plan_file(PROJECT, {"compliance_units": "N.m/deg", "objective": "contour"}, timeout_s=60)
+    sm = doc["summary"]
+    assert (sm["compliance_units"], sm["objective"], sm["force_model"]) == ("N.m/deg", "contour", "mechanistic")
+    imp = import_aml(PROJECT)
+    res = imp.task.resource
+    task = replace(imp.task, resource=replace(res, compliance=res.compliance.with_units("N.m/deg")))
+    local = plan_task(task, imp.configuration, PlanOptions(objective="contour"))
+    assert sm["mean_deviation_mm"] == pytest.approx(local.path.mean_deviation_mm, rel=1e-12)
+    assert sm["baselines"]["constant_heading"]["heading_deg"] == pytest.approx(local.constant_heading_deg)
+    with pytest.raises(ServiceError, match="compliance_units"):
+        service.client.plan_file(PROJECT, {"compliance_units": "N.mm/grad"}, timeout_s=30)
+
+
 def test_progress_messages_arrive(service):
     seen = []
     service.client.plan_file(PROJECT, {"objective": "mean"}, timeout_s=60, progress=seen.append)
