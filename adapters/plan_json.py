@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stiffmill.core.planning.plan import BASELINES, Plan
+from stiffmill.core.planning.plan import BASELINES, INPUT_ORIENTATION_NOTE, Plan
 from stiffmill.core.planning.path import PART_NAMES, EvaluatedPath
 
 from .units import m_to_mm, rad_to_deg
@@ -89,12 +89,16 @@ def plan_to_dict(plan: Plan, timings: dict | None = None, include_cost_map: bool
         "planning_time_s": round(plan.planning_time_s, 6),
         "compliance_units": task.resource.compliance.units,
         "force_model": task.process.force_model,
-        "baseline": _figures(plan.baseline),
+        # the paper's baseline (delta-alpha = 0) with the gain over it; the headline gain is improvement_pct
+        "baseline": {**_figures(plan.baseline),
+                     "improvement_pct": {k: _num(v) for k, v in plan.improvement_over("delta_alpha_zero").items()}},
         "baselines": _baselines(plan),
         "improvement_pct": {k: _num(v) for k, v in plan.improvement.items()},
         "improvement_against": "constant_heading" if plan.baselines.get("constant_heading") else "delta_alpha_zero",
         "gain_note": plan.gain_note,
     })
+    if plan.baselines.get("input_orientation") is None:
+        summary["input_orientation_note"] = INPUT_ORIENTATION_NOTE
     all_timings = {k: round(v, 6) for k, v in plan.timings.items()}
     all_timings.update(timings or {})
     c = task.process.cutting

@@ -86,24 +86,34 @@ def _material(proc: _Doc, source: str) -> Material:
     unknown = sorted(set(m.data) - known)
     if unknown:
         raise InputError(f"{m.where}.{unknown[0]}", m.data[unknown[0]], f"unknown field; use {', '.join(sorted(known))}")
-    base = None
-    if "name" in m.data and not {"kc1_1_n_mm2", "mc", "radial_ratio"} <= set(m.data):
+    coefficients = {"kc1_1_n_mm2", "mc", "radial_ratio"}
+    given = sorted(set(m.data) & (coefficients | {"axial_ratio"}))
+    base, lookup_error = None, None
+    if "name" in m.data and not coefficients <= set(m.data):
         try:
             base = material(m.get("name"))
-        except InputError:
-            if not set(m.data) & {"kc1_1_n_mm2", "mc", "radial_ratio"}:
+        except InputError as exc:
+            if not given:
                 raise  # a name alone: say it is not in the table
+            lookup_error = exc
+
     def coefficient(key: str, fallback):
         if key in m.data:
             return m.number(key)
         if fallback is None:
-            raise InputError(f"{m.where}.{key}", None, "is missing (give it, or the name of a known material)")
+            why = f"; {lookup_error.value!r} is not in the material table" if lookup_error else ""
+            raise InputError(f"{m.where}.{key}", None, f"is missing (give it, or the name of a known material){why}")
         return fallback
+
+    if base is not None and given:
+        origin = f"{base.source}; {', '.join(given)} given in {source}"
+    else:
+        origin = base.source if base is not None else f"given in {source}"
     return Material(str(m.get("name", "custom")),
                     coefficient("kc1_1_n_mm2", base and base.kc1_1_n_mm2),
                     coefficient("mc", base and base.mc),
                     coefficient("radial_ratio", base and base.radial_ratio),
-                    str(m.get("source", f"given in {source}")),
+                    str(m.get("source", origin)),
                     coefficient("axial_ratio", base.axial_ratio if base else 0.0))
 
 
@@ -137,8 +147,8 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
             teeth=teeth,
             tool_diameter_m=float(mm_to_m(proc.number("tool_diameter_mm"))),
             width_of_cut_m=None if ae is None else float(mm_to_m(proc.number("width_of_cut_mm"))),
-            milling_mode=str(proc.get("milling_mode", "down")),
-            spindle_direction=str(proc.get("spindle_direction", "cw")),
+            milling_mode=proc.get("milling_mode", "down"),
+            spindle_direction=proc.get("spindle_direction", "cw"),
         )
         fc = proc.get("frame_constraints", {})
         fc_doc = _Doc(fc, f"{proc.where}.frame_constraints")
@@ -149,7 +159,7 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
         constraints = ProcessFrameConstraints(**{a: _constraint(a, fc_doc.sub(a)) for a in AXES if a in fc})
         process = ProcessModel(cutting, _material(proc, source), constraints,
                                tuple(proc.vector("force_direction", [-1.0, 0.0, 0.0])),
-                               str(proc.get("teeth_engaged", "paper")), str(proc.get("force_model", "mechanistic")))
+                               proc.get("teeth_engaged", "paper"), proc.get("force_model", "mechanistic"))
 
         resd = root.sub("resource")
         base = resd.get("base_in_world", None)

@@ -334,13 +334,24 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict):
     values["spindle_direction"] = r.text(e, "SpindleDirection", required=False, default="cw")
     coeffs = None
     cc = r.attr(e, "CuttingCoefficients", required=False)
-    if cc is not None:
-        kc = r.number(cc, "kc1_1", "stress")
-        mc = r.number(cc, "mc", "none")
-        radial = r.number(cc, "RadialRatio", "none")
-        axial = r.number(cc, "AxialRatio", "none", required=False, default=0.0)
-        if None not in (kc, mc, radial, axial):
-            coeffs = (kc / 1e6, mc, radial, axial)
+    if cc is not None:  # the work material's coefficients; any left out come from the table entry of Material
+        try:
+            table = material(mat_name) if mat_name else None
+        except InputError:
+            table = None
+        given = {n: r.number(cc, n, q, required=False) for n, q in
+                 (("kc1_1", "stress"), ("mc", "none"), ("RadialRatio", "none"), ("AxialRatio", "none"))}
+        fallback = {"kc1_1": table and table.kc1_1_n_mm2 * 1e6, "mc": table and table.mc,
+                    "RadialRatio": table and table.radial_ratio, "AxialRatio": table.axial_ratio if table else 0.0}
+        values_cc = {}
+        for n, v in given.items():
+            if v is None and cc.get(n) is None:
+                v = fallback[n]
+                if v is None:
+                    r.fail(cc, f"attribute {n!r} is missing (and {mat_name!r} is not in the material table to take it from)")
+            values_cc[n] = v
+        if None not in values_cc.values():
+            coeffs = (values_cc["kc1_1"] / 1e6, values_cc["mc"], values_cc["RadialRatio"], values_cc["AxialRatio"])
     if r.problems:
         return None
     fcs = {}

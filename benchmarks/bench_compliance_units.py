@@ -291,6 +291,9 @@ def main() -> None:
         tag = " (default)" if u == DEFAULT_COMPLIANCE_UNITS else ""
         print(f"   {u:9s}{tag:10s} passes {len(got)}/{len(p)}: {', '.join(got) or '-'}"
               + (f"; fails: {', '.join(miss)}" if miss else ""))
+    print("   weak checks: 5a cannot separate deg from rad (it is a uniform scale of dq) and 1's A1 band centring "
+          "cannot separate anything (Table 2's A1 limits are symmetric); 5b compares |dx|, mostly weight sag, with "
+          "the paper's measured depth errors over a wide band. The separating checks are 1, 2 (capacity), 3 and 4.")
     print(f"\n(total {time.perf_counter() - t_start:.1f} s)")
 
 

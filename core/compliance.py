@@ -57,13 +57,16 @@ class JointCompliance:
         ``"N.m"`` or ``"N.mm"``: the torque unit the coefficients were identified in.
     deflection_unit : str
         ``"rad"`` or ``"deg"``: the unit of the deflections the tables give.
+
+    Both units are required: the seed prints neither, so the data must say which reading it is
+    (:data:`DEFAULT_COMPLIANCE_UNITS` is the one stiffmill argues for and ships).
     """
 
     coefficients: np.ndarray
     s_min: np.ndarray
     s_max: np.ndarray
-    torque_unit: str = "N.mm"
-    deflection_unit: str = "deg"
+    torque_unit: str
+    deflection_unit: str
 
     def __post_init__(self):
         c = finite_array("compliance.coefficients", self.coefficients)

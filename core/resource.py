@@ -23,7 +23,9 @@ class Counterbalance:
     the load torques of :mod:`stiffmill.core.statics` (it works against the weight torque).
 
     Data, not a model: a table of A2 angles (rad, increasing) and torques (N.m), interpolated linearly
-    and held constant beyond its ends. The seed has none (default: no counterbalance).
+    and held constant beyond its ends. The seed has none (default: no counterbalance). For the KR 270
+    the A2 weight torque is positive in this convention (2.6-4.0 kN.m on the example), so a real
+    counterbalance's torques are negative; positive ones would add to the sag.
     """
 
     angles_rad: np.ndarray
@@ -33,8 +35,10 @@ class Counterbalance:
     def __post_init__(self):
         a = finite_array("resource.counterbalance.angles", self.angles_rad)
         t = finite_array("resource.counterbalance.torques", self.torques_nm)
-        if a.ndim != 1 or a.size < 2 or t.shape != a.shape:
-            raise ShapeError("resource.counterbalance.torques", f"({a.size},) like the angles (at least 2)", t.shape)
+        if a.ndim != 1 or a.size < 2:
+            raise ShapeError("resource.counterbalance.angles", "(n,) with n >= 2", a.shape)
+        if t.shape != a.shape:
+            raise ShapeError("resource.counterbalance.torques", f"({a.size},) like the angles", t.shape)
         if np.any(np.diff(a) <= 0):
             raise InputError("resource.counterbalance.angles", a.tolist(), "must increase strictly")
         object.__setattr__(self, "angles_rad", a)

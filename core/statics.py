@@ -60,7 +60,9 @@ def _load_points_soa(resource: Resource, rots, orgs):
 
 
 def torques_soa(resource: Resource, rots, orgs, force) -> list:
-    """Eq. (4)-(5) in structure-of-arrays form (see :mod:`stiffmill.core._kernel`); returns 6 torque rows."""
+    """Eq. (4)-(5) in structure-of-arrays form (see :mod:`stiffmill.core._kernel`); returns 6 torque rows.
+
+    Without the counterbalance, which needs q2 (:func:`add_counterbalance`)."""
     k = _kernel
     robot, tool = resource.robot, resource.tool
     g = [float(x) for x in resource.gravity_base]
@@ -104,7 +106,8 @@ def joint_torques_from_frames(resource: Resource, rot, org, force_tcp_base) -> n
 
     Returns
     -------
-    (..., 6) float: joint torques A1..A6 (N.m).
+    (..., 6) float: joint torques A1..A6 (N.m), without the A2 counterbalance (it needs q2:
+    :func:`add_counterbalance`, or :func:`joint_torques`, which adds it).
     """
     shape = np.shape(org)[:-2]
     rots, orgs, n = _to_soa(rot, org)

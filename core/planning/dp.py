@@ -6,7 +6,8 @@ heading (see :mod:`.rmp`). A transition is allowed when both states are valid an
 change in the time the feed takes for that stretch (the rule of :func:`~.rmp.joint_step_ok`, evaluated here
 joint by joint over whole rows in single precision for speed); the configuration is the grid's. Among all such grid paths from the start to the goal state (Eq. 15) the one of least
 objective is found exactly: mechanical work and mean deviation are sums over transitions; the maximum
-deviation is a bottleneck (minimax), ties broken by the mean.
+deviation is a bottleneck (minimax), ties broken by the mean. With free ends (every objective but the
+mechanical work) the start and goal are part of the optimum instead of Eq. (15)'s.
 
 Transitions are tried for |delta_alpha change| = 0, 1, 2, ... grid steps until two successive sizes
 admit no transition anywhere (joint motion grows with the change, so larger ones are not feasible either),
@@ -45,14 +46,15 @@ class DpResult:
     max_shift: int
 
 
-def start_goal_columns(grid: RmpGrid) -> tuple[int, int]:
-    """Eq. (15): the delta-alpha columns of least state cost among the valid states at k_min and k_max."""
+def start_goal_columns(grid: RmpGrid, objective: str = "mechanical-work") -> tuple[int, int]:
+    """Eq. (15): the delta-alpha columns of least state cost among the valid states at k_min and k_max
+    (the state cost the objective works on, :meth:`RmpGrid.state_cost_of`; |dx| for the paper's)."""
     for row, name in ((0, "start (k = 0)"), (-1, "goal (k = n l)")):
         if not grid.valid[row].any():
             ranges = "; ".join(f"k {a:g}..{b:g}: {r}" for a, b, r in invalid_k_ranges(grid))
             raise PlanningError(f"no valid state at the {name}; k ranges with no valid state: {ranges}",
                                 invalid_k_ranges(grid))
-    c = np.where(grid.valid, grid.cost_mm, np.inf)
+    c = np.where(grid.valid, grid.state_cost_of(objective), np.inf)
     return int(np.argmin(c[0])), int(np.argmin(c[-1]))
 
 
@@ -77,7 +79,7 @@ def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = 
     space = grid.space
     if free_ends is None:
         free_ends = objective != "mechanical-work" and start is None and goal is None
-    s0, g0 = start_goal_columns(grid)
+    s0, g0 = start_goal_columns(grid, objective)
     start = s0 if start is None else int(start)
     goal = g0 if goal is None else int(goal)
     nk, na_grid = grid.cost_mm.shape

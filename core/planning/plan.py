@@ -7,7 +7,9 @@ Baselines (each evaluated exactly, like the plan):
 * ``constant_heading`` -- the spindle held at one heading in the world along the whole path, the best such
   heading on the grid (what a CAM post that fixes the spindle orientation gives). This is the strongest
   simple alternative a user has, and the headline improvement is measured against it;
-* ``input_orientation`` -- the orientation the task's input carries, where it carries one (none yet).
+* ``input_orientation`` -- the orientation the task's input carries, where it carries one: an edge task's
+  nominal orientation is the product convention with the process frame's A, i.e. ``delta_alpha_zero``,
+  so it is None there (:data:`INPUT_ORIENTATION_NOTE`); CAM toolpaths with their own orientation fill it.
 
 Where the plan is no better than the best constant heading, :attr:`Plan.gain_note` says so.
 """
@@ -30,6 +32,8 @@ __all__ = ["PLANNERS", "PlanOptions", "Plan", "plan_task", "improvement_pct", "b
            "constant_heading_values", "BASELINES"]
 
 BASELINES = ("delta_alpha_zero", "constant_heading", "input_orientation")
+INPUT_ORIENTATION_NOTE = ("the task carries no spindle orientation of its own: its nominal orientation is the "
+                          "product convention with the process frame's A, which is delta_alpha_zero")
 
 PLANNERS = ("dp", "trrt")
 
@@ -142,15 +146,17 @@ def constant_heading_values(grid: RmpGrid, objective: str) -> np.ndarray:
     """(na,) the objective's figure on the grid for the spindle held at each grid heading (column j on the
     first edge, shifted back by the corner angles passed): the trapezoid integral over k of the state cost
     (max for "max", mean deviation for the mechanical work); inf where a heading meets an invalid state."""
-    space = grid.space
+    from .dp import transition_shifts
+
     sel = _selection_objective(objective)
     cost = grid.state_cost_of(sel)
     nk, na_grid = cost.shape
     circular = grid.circular
     na = na_grid - 1 if circular else na_grid
-    step = grid.dalpha_step
-    shift = np.rint(space.heading_offset(grid.k) / step).astype(int) if step > 0 else np.zeros(nk, dtype=int)
-    cols = np.arange(na)[None, :] - shift[:, None]  # (nk, na): the column heading j has at each row
+    # the column heading j has at each row, shifted at each corner exactly as the DP's transitions are
+    # (d = 0 beyond the corner shift), so that every heading here is a path the DP compares
+    offset = np.concatenate([[0], np.cumsum(transition_shifts(grid))]) if nk > 1 else np.zeros(1, dtype=int)
+    cols = np.arange(na)[None, :] + offset[:, None]  # (nk, na)
     if circular:
         inside = np.ones(cols.shape, dtype=bool)
         cols = cols % na
@@ -166,21 +172,28 @@ def constant_heading_values(grid: RmpGrid, objective: str) -> np.ndarray:
     return np.where(ok, value, np.inf)
 
 
-def best_constant_heading(grid: RmpGrid, objective: str, candidates: int = 5) -> tuple[float, EvaluatedPath] | None:
+def best_constant_heading(grid: RmpGrid, objective: str, candidates: int = 5,
+                          max_tries: int = 60) -> tuple[float, EvaluatedPath] | None:
     """The constant spindle heading psi (rad) of least objective, with its exactly evaluated path.
 
     All headings of the grid are compared at once (:func:`constant_heading_values`); the best
-    ``candidates`` are evaluated exactly and the best valid motion is returned (None if there is none).
+    ``candidates`` are evaluated exactly (off the grid where a corner angle is no multiple of the grid
+    step) and the best valid motion is kept; if none of them is valid, further headings are tried in
+    order, up to ``max_tries``. None if no constant heading is a valid motion within the process range.
     """
     space = grid.space
     sel = _selection_objective(objective)
     value = constant_heading_values(grid, objective)
+    lo, hi = space.bounds[1]
     best = None
-    for j in np.argsort(value, kind="stable")[:candidates]:
-        if not np.isfinite(value[j]):
+    for n, j in enumerate(np.argsort(value, kind="stable")[:max_tries]):
+        if not np.isfinite(value[j]) or (n >= candidates and best is not None):
             break
         psi = float(grid.dalpha[j])
-        path = evaluate_path(space, *constant_heading_samples(space, grid.k, psi))
+        k, da = constant_heading_samples(space, grid.k, psi)
+        if np.any(da < lo - 1e-12) or np.any(da > hi + 1e-12):
+            continue  # off the grid, the exact heading leaves the process range on some edge
+        path = evaluate_path(space, k, da)
         if path.valid and (best is None or path.objective_value(sel) < best[1].objective_value(sel)):
             best = (psi, path)
     return best

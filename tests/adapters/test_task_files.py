@@ -64,7 +64,8 @@ def doc(square_path):
     (lambda d: d["process"].__setitem__("material", {"name": "mine", "kc1_1_n_mm2": 1800, "mc": 0.2, "radial_ratio": 0}),
      "radial_ratio = 0"),
     (lambda d: d["process"].__setitem__("material", {"name": "mine", "mc": 0.2, "radial_ratio": 0.3}),
-     r"process.material.kc1_1_n_mm2 = None: is missing"),
+     r"process.material.kc1_1_n_mm2 = None: is missing .*'mine' is not in the material table"),
+    (lambda d: d["process"].__setitem__("milling_mode", None), "milling_mode = None"),
     (lambda d: d["process"].__setitem__("material", {"name": "S235JR", "kc": 1}), r"process.material.kc = 1: unknown field"),
     (lambda d: d["process"].__setitem__("force_model", "magic"), "force_model = 'magic'"),
     (lambda d: d["process"].__setitem__("milling_mode", "sideways"), "milling_mode = 'sideways'"),
@@ -102,6 +103,7 @@ def test_material_coefficients_and_force_model_in_the_task_file(tmp_path, doc):
     doc["process"]["material"] = {"name": "S235JR", "radial_ratio": 0.5}
     m = load_task(_write(tmp_path, doc)).task.process.material
     assert (m.kc1_1_n_mm2, m.mc, m.radial_ratio) == (1780.0, 0.17, 0.5)
+    assert "Tabellenbuch" in m.source and "radial_ratio given in" in m.source
 
 
 def test_resource_file_states_both_units(tmp_path):

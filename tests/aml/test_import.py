@@ -119,10 +119,6 @@ def _mutated(project, tmp_path, old, new, count=1):
     ('<Attribute Name="DeflectionUnit"', '<Attribute Name="DeflUnit"', "'DeflectionUnit' is missing"),
     ("<Value>mechanistic</Value>", "<Value>magic</Value>", "force_model = 'magic'"),
     ('<Attribute Name="ForceModel" AttributeDataType="xs:string">',
-     '<Attribute Name="CuttingCoefficients"><Attribute Name="mc"><Value>0.2</Value></Attribute>'
-     '<Attribute Name="RadialRatio"><Value>0.3</Value></Attribute></Attribute>'
-     '<Attribute Name="ForceModel" AttributeDataType="xs:string">', "'kc1_1' is missing"),
-    ('<Attribute Name="ForceModel" AttributeDataType="xs:string">',
      '<Attribute Name="CuttingCoefficients"><Attribute Name="kc1_1" Unit="N/mm^2"><Value>1800</Value></Attribute>'
      '<Attribute Name="mc"><Value>0.2</Value></Attribute>'
      '<Attribute Name="RadialRatio"><Value>-0.3</Value></Attribute></Attribute>'
@@ -236,3 +232,19 @@ def test_cutting_coefficients_in_aml(project, tmp_path):
     m = import_aml(aml).task.process.material
     assert (m.kc1_1_n_mm2, m.mc, m.radial_ratio, m.axial_ratio) == pytest.approx((1800, 0.2, 0.3, 0.0))
     assert "CuttingCoefficients" in m.source
+
+
+def test_cutting_coefficients_left_out_come_from_the_material_table(project, tmp_path):
+    partial = ('<Attribute Name="CuttingCoefficients"><Attribute Name="RadialRatio"><Value>0.5</Value></Attribute>'
+               '</Attribute><Attribute Name="ForceModel" AttributeDataType="xs:string">')
+    aml = _mutated(project, tmp_path, '<Attribute Name="ForceModel" AttributeDataType="xs:string">', partial)
+    m = import_aml(aml).task.process.material
+    assert (m.name, m.kc1_1_n_mm2, m.mc, m.radial_ratio) == ("S235JR", pytest.approx(1780.0), 0.17, 0.5)
+    # a material the table does not know needs all of them: the error names the attribute and the material
+    text = aml.read_text().replace("<Value>S235JR</Value>", "<Value>Unobtainium</Value>")
+    aml.write_text(text)
+    with pytest.raises(AmlError) as exc:
+        import_aml(aml)
+    msg = " ".join(str(p) for p in exc.value.problems)
+    assert "'kc1_1' is missing" in msg and "'Unobtainium' is not in the material table" in msg
+    assert exc.value.problems[0].file == str(aml) and exc.value.problems[0].line

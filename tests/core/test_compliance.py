@@ -64,7 +64,7 @@ def test_values_by_hand():
     ("N.m/rad", 1.0, 1.0), ("N.mm/rad", 1000.0, 1.0),
     ("N.m/deg", 1.0, np.pi / 180), ("N.mm/deg", 1000.0, np.pi / 180)])
 def test_the_four_readings(units, tau_factor, dq_factor):
-    c = JointCompliance(TABLE_1, S_MIN, S_MAX).with_units(units)
+    c = JointCompliance(TABLE_1, S_MIN, S_MAX, "N.mm", "deg").with_units(units)
     assert c.units == units
     tau = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -20.0])  # A6: 20 N.m, in the band in every reading
     t = -20.0 * tau_factor
@@ -76,23 +76,23 @@ def test_the_four_readings(units, tau_factor, dq_factor):
 
 def test_default_reading_stiffness_is_in_the_literature_range():
     # N.mm/deg: 1 / (5.88e-9 N.mm^-1 deg * 1000 N.mm/N.m * pi/180 rad/deg) = 9.74e6 N.m/rad for A1
-    k = JointCompliance(TABLE_1, S_MIN, S_MAX).linear_stiffness_nm_rad()
+    k = JointCompliance(TABLE_1, S_MIN, S_MAX, "N.mm", "deg").linear_stiffness_nm_rad()
     np.testing.assert_allclose(k[:3], [9.744e6, 5.405e6, 4.182e6], rtol=1e-3)
     assert np.all((k[:3] > 1e6) & (k[:3] < 1e7))  # order of 240-270 kg robots' A1-A3 (Dumas et al. 2011)
 
 
 def test_bad_tables():
     with pytest.raises(InputError, match="compliance.coefficients"):
-        JointCompliance(TABLE_1[:, :7], S_MIN, S_MAX)
+        JointCompliance(TABLE_1[:, :7], S_MIN, S_MAX, "N.mm", "deg")
     with pytest.raises(InputError, match="torque_unit"):
-        JointCompliance(TABLE_1, S_MIN, S_MAX, "kN.m")
+        JointCompliance(TABLE_1, S_MIN, S_MAX, "kN.m", "deg")
     with pytest.raises(InputError, match="deflection_unit = 'arcmin'"):
         JointCompliance(TABLE_1, S_MIN, S_MAX, "N.mm", "arcmin")
     with pytest.raises(InputError, match="compliance.units = 'N.mm/grad'"):
-        JointCompliance(TABLE_1, S_MIN, S_MAX).with_units("N.mm/grad")
+        JointCompliance(TABLE_1, S_MIN, S_MAX, "N.mm", "deg").with_units("N.mm/grad")
     with pytest.raises(InputError, match="s_min"):
-        JointCompliance(TABLE_1, S_MAX, S_MIN)
+        JointCompliance(TABLE_1, S_MAX, S_MIN, "N.mm", "deg")
     bad = TABLE_1.copy()
     bad[2, 3] = np.nan
     with pytest.raises(InputError, match="finite"):
-        JointCompliance(bad, S_MIN, S_MAX)
+        JointCompliance(bad, S_MIN, S_MAX, "N.mm", "deg")

@@ -186,6 +186,19 @@ def test_moving_robot_and_part_together_changes_nothing(square):
     k = np.linspace(0, 400, 41)
     a = np.radians(np.linspace(-180, 180, 13))
     np.testing.assert_allclose(cost_map(moved, k, a, cfg).cost_m, cost_map(task, k, a, cfg).cost_m, rtol=1e-9)
+    # a base tilted out of the world's horizontal, with gravity turned along: the same deviations in the
+    # base frame and, through R_base_world R_world_product, the same components in the part's frame
+    tilt = transform(rpy_matrix(0.4, -0.3, 1.1), [0.5, 2.0, -0.7])
+    edges = tuple(Edge(tilt[:3, :3] @ e.start + tilt[:3, 3], tilt[:3, :3] @ e.end + tilt[:3, 3],
+                       tilt[:3, :3] @ e.tool_dir, tilt[:3, :3] @ e.feed_dir) for e in task.product.edges)
+    tilted = replace(task, product=ProductModel(edges, task.product.l),
+                     resource=replace(task.resource, base_in_world=tilt,
+                                      gravity_world=tilt[:3, :3] @ task.resource.gravity_world))
+    kk, aa = np.meshgrid(k, a, indexing="ij")
+    s0, s1 = state_cost(task, kk, aa, cfg), state_cost(tilted, kk, aa, cfg)
+    np.testing.assert_allclose(s1.deviation_m, s0.deviation_m, atol=1e-12)
+    np.testing.assert_allclose(s1.deviation_product_m, s0.deviation_product_m, atol=1e-12)
+    assert np.abs(s0.deviation_product_m).max() > 1e-4  # not trivially zero
 
 
 def test_unreachable_and_out_of_limit_states_are_marked(square):

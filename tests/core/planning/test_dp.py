@@ -99,7 +99,7 @@ def test_dp_path_is_a_valid_milling_motion(grid, space):
     dk = np.diff(path.k)
     assert np.all(dk >= 0)  # forward
     corner = np.isin(path.k[1:], [100.0, 200.0, 300.0])
-    assert np.all(dk[dk == 0] == 0) and np.all(corner[dk == 0])  # it stops only at corners
+    assert np.all(corner[dk == 0])  # it stops only at corners
     assert np.all(status_of(task.resource.robot, path.q) == space.configuration)  # one configuration
     assert np.all(within_limits(task.resource.robot, path.q))  # joint limits, after unwrapping
     moving = dk > 0

@@ -108,6 +108,18 @@ def test_constant_heading_values_by_brute_force(square, straight_space, syntheti
             assert v[j] == pytest.approx(expected, rel=1e-12)
 
 
+def test_constant_heading_values_through_corners_by_brute_force(grid):
+    """On the example (corners of -90 deg), heading j meets column j + 90 q of edge q + 1 (mod 360)."""
+    from stiffmill.core.planning.plan import constant_heading_values
+
+    v = constant_heading_values(grid, "mean")
+    cost = grid.cost_mm
+    edge = np.clip(np.ceil(grid.k / 100.0).astype(int) - 1, 0, 3)  # Algorithm 1's intervals
+    for j in (0, 45, 159 + 180, 300):
+        col = cost[np.arange(grid.k.size), (j + 90 * edge) % 360]
+        assert v[j] == pytest.approx(np.sum((col[1:] + col[:-1]) / 2), rel=1e-12)
+
+
 def test_best_constant_heading_beats_every_heading_tried_by_hand(square, grid):
     """The heading chosen over the whole grid is at least as good, exactly evaluated, as every 15th heading."""
     from stiffmill.core.planning import evaluate_path
@@ -155,3 +167,20 @@ def test_objectives_work_on_their_own_state_cost(square, straight_space, synthet
     assert cols == {"contour": {40}, "depth": {120}}
     with pytest.raises(InputError, match="deviation parts"):
         plan_dp(g, "process")
+
+
+@pytest.mark.parametrize("objective", ["mean", "contour"])
+def test_never_worse_than_the_best_constant_heading_on_a_triangle(square, objective):
+    """Corners of 120 deg (not a quarter turn) and three edges of another length."""
+    from dataclasses import replace
+
+    from stiffmill.core.product import Edge, ProductModel
+
+    c, r = np.array([1.30, 0.0, 0.099]), 0.1 / np.sqrt(3)  # 100 mm sides around the square's centre
+    pts = [c + r * np.array([np.cos(a), np.sin(a), 0.0]) for a in np.radians([210.0, 330.0, 90.0])]
+    edges = tuple(Edge(pts[i], pts[(i + 1) % 3], [0, 0, -1]) for i in range(3))
+    task = replace(square.task, product=ProductModel(edges, 100.0))
+    plan = plan_task(task, square.configuration, PlanOptions(objective=objective))
+    const = plan.baselines["constant_heading"]
+    assert plan.path.valid and const.valid
+    assert plan.path.objective_value(objective) <= const.objective_value(objective) + 1e-9
