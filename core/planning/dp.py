@@ -3,9 +3,9 @@
 The path visits every k column of the grid once, moving from column i to i+1 by a change of
 delta_alpha of a few grid steps; at a corner the change is centred on the jump -phi_m that keeps the tool's
 heading (see :mod:`.rmp`). A transition is allowed when both states are valid and every joint makes its
-change in the time the feed takes for that stretch (the rule of :func:`~.rmp.joint_step_ok`, evaluated here
-joint by joint over whole rows in single precision for speed); the configuration is the grid's. Among all such grid paths from the start to the goal state (Eq. 15) the one of least
-objective is found exactly: mechanical work and mean deviation are sums over transitions; the maximum
+change in the time the feed takes for that stretch (the motion rule of :mod:`.rmp`, evaluated joint by
+joint over whole rows in single precision for speed); the configuration is the grid's. Among all such grid
+paths from the start to the goal state (Eq. 15) the one of least objective is found exactly: mechanical work and mean deviation are sums over transitions; the maximum
 deviation is a bottleneck (minimax), ties broken by the mean. With free ends (every objective but the
 mechanical work) the start and goal are part of the optimum instead of Eq. (15)'s.
 
@@ -23,11 +23,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import PlanningError
-from .grid import RmpGrid, invalid_k_ranges
+from .grid import RmpGrid, invalid_k_ranges, start_goal_columns
 from .objectives import DEFAULT_EPSILON, MEAN_OBJECTIVES, check_objective
-from .rmp import TURNABLE_JOINTS
+from .rmp import joint_speed_limits, joint_within_limit
 
-__all__ = ["DpResult", "plan_dp", "start_goal_columns", "transition_shifts"]
+__all__ = ["DpResult", "plan_dp", "transition_shifts", "transition_steps"]
 
 
 @dataclass(frozen=True)
@@ -46,18 +46,6 @@ class DpResult:
     max_shift: int
 
 
-def start_goal_columns(grid: RmpGrid, objective: str = "mechanical-work") -> tuple[int, int]:
-    """Eq. (15): the delta-alpha columns of least state cost among the valid states at k_min and k_max
-    (the state cost the objective works on, :meth:`RmpGrid.state_cost_of`; |dx| for the paper's)."""
-    for row, name in ((0, "start (k = 0)"), (-1, "goal (k = n l)")):
-        if not grid.valid[row].any():
-            ranges = "; ".join(f"k {a:g}..{b:g}: {r}" for a, b, r in invalid_k_ranges(grid))
-            raise PlanningError(f"no valid state at the {name}; k ranges with no valid state: {ranges}",
-                                invalid_k_ranges(grid))
-    c = np.where(grid.valid, grid.state_cost_of(objective), np.inf)
-    return int(np.argmin(c[0])), int(np.argmin(c[-1]))
-
-
 def transition_shifts(grid: RmpGrid) -> np.ndarray:
     """(nk - 1,) column shift that keeps the tool's heading from row i to i+1 (non-zero at corners)."""
     theta = grid.space.heading_offset(grid.k)
@@ -71,22 +59,55 @@ def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = 
 
     ``start``/``goal`` are column indices; by default those of Eq. (15). With ``free_ends`` (the default
     for every objective but the paper's mechanical work) the path may start and end at any valid
-    delta-alpha, and the optimum is over all of them: the best constant heading is then one of the paths
-    the DP compares, so the plan is never worse than it on the grid.
+    delta-alpha, and the optimum is over all of them: every constant heading of the grid is then one of
+    the paths the DP compares.
+
+    The steps: the allowed transitions between neighbouring rows and their costs
+    (:func:`transition_steps`), the forward pass over the rows with the turns at corner stops
+    (:func:`_forward`), and the path read back from the goal (:func:`_backtrack`).
     """
     check_objective(objective)
     t0 = time.perf_counter()
-    space = grid.space
     if free_ends is None:
         free_ends = objective != "mechanical-work" and start is None and goal is None
     s0, g0 = start_goal_columns(grid, objective)
-    start = s0 if start is None else int(start)
-    goal = g0 if goal is None else int(goal)
-    nk, na_grid = grid.cost_mm.shape
-    # a full turn of delta-alpha is a circle: its last column is its first
+    na = _columns(grid)
+    start = (s0 if start is None else int(start)) % na
+    goal = (g0 if goal is None else int(goal)) % na
+    cost = np.where(grid.valid, grid.state_cost_of(objective), np.inf)[:, :na]
+    offsets, step_all = transition_steps(grid, objective, epsilon)
+    first = np.flatnonzero(np.isfinite(cost[0])) if free_ends else np.array([start])
+    value, second, back, turns = _forward(grid, objective, epsilon, cost, offsets, step_all, first)
+    if free_ends and np.isfinite(value[-1]).any():
+        last = value[-1] if objective != "max" else np.where(value[-1] <= value[-1].min() * (1 + 1e-12), second[-1], np.inf)
+        goal = int(np.argmin(last))
+    if not np.isfinite(value[-1, goal]):
+        raise PlanningError(f"the goal state (k = {grid.k[-1]:g}, delta-alpha = {np.degrees(grid.dalpha[goal]):g} deg) "
+                            "cannot be reached by a valid motion from the start")
+    rows, cols = _backtrack(grid, back, turns, goal)
+    return DpResult(rows, cols, float(value[-1, goal]), objective, time.perf_counter() - t0,
+                    int(np.max(np.abs(offsets))))
+
+
+def _columns(grid: RmpGrid) -> int:
+    """Distinct delta-alpha columns: a full turn is a circle, its last column is its first."""
+    return grid.dalpha.size - 1 if grid.circular else grid.dalpha.size
+
+
+def transition_steps(grid: RmpGrid, objective: str, epsilon: float = DEFAULT_EPSILON) -> tuple[np.ndarray, np.ndarray]:
+    """The allowed transitions between neighbouring rows and their step costs.
+
+    Transitions into (row i+1, column j) come from column j - shift_i - d of row i, for d = 0, +1, -1,
+    +2, ... until two successive sizes |d| admit none (or the sound bound sum_j(v_j) dt / d_alpha). A
+    transition is allowed where both states are valid and every joint satisfies the motion rule of
+    :mod:`.rmp` (:func:`~.rmp.joint_within_limit`), tested densely joint by joint over cache-sized
+    (nk-1, na) arrays in single precision (0.5 urad of rounding against steps of ~0.1 rad).
+
+    Returns ``offsets`` (D,) and ``steps`` (nk-1, D, na), inf where a transition is not allowed.
+    """
+    space = grid.space
     circular = grid.circular
-    na = na_grid - 1 if circular else na_grid
-    start, goal = start % na, goal % na
+    na = _columns(grid)
     cost = np.where(grid.valid, grid.state_cost_of(objective), np.inf)[:, :na]
     q = grid.q[:, :na]
     shift = transition_shifts(grid)
@@ -94,17 +115,10 @@ def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = 
     dt = dk * space.seconds_per_k(grid.k[1:])
     theta_deg = np.degrees(space.heading_offset(grid.k))
     step_deg = np.degrees(grid.dalpha_step)
-    v = space.task.resource.robot.kinematics.velocity * space.thresholds.joint_speed_fraction
+    v = joint_speed_limits(space.task, space.thresholds)
     bound = int(min(na - 1, np.ceil(np.sum(v) * dt.max() / grid.dalpha_step)))
-
-    # Transitions into (row i+1, column j) from column j - shift_i - d of row i, for d = 0, +1, -1, +2, ...
-    # until two successive sizes |d| admit none. Dense, joint by joint: each test is a few passes over
-    # cache-sized (nk-1, na) arrays.
-    # single precision for the joint-speed test: 0.5 urad of rounding against steps of ~0.1 rad
     q_joint = [np.ascontiguousarray(q[..., jn], dtype=np.float32) for jn in range(6)]
     limit = (v[None, :] * dt[:, None]).astype(np.float32)  # (nk-1, 6) largest joint change per row
-    turnable = TURNABLE_JOINTS
-
     corner_rows = np.flatnonzero(shift != 0)
 
     def padded(a: np.ndarray, fill: float) -> np.ndarray:
@@ -124,16 +138,13 @@ def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = 
     c_to = cost[1:]
     c_pad = padded(cost[:-1], np.nan)
     q_pad = [padded(qj[:-1], np.nan) for qj in q_joint]
+
     def transitions(d: int):
         """Step costs (inf where not allowed) of the transitions with column change d beyond the corner shift."""
         rise = minus_shifted(c_to, c_pad, d)  # c_dst - c_src; nan/inf where either is invalid
         ok = np.isfinite(rise)
         for jn in range(6):
-            diff = minus_shifted(q_joint[jn][1:], q_pad[jn], d)
-            if turnable[jn]:
-                diff -= np.float32(2 * np.pi) * np.rint(diff * np.float32(1 / (2 * np.pi)))
-            with np.errstate(invalid="ignore"):
-                ok &= np.abs(diff) <= limit[:, jn, None]
+            ok &= joint_within_limit(minus_shifted(q_joint[jn][1:], q_pad[jn], d), jn, limit[:, jn, None])
         if not ok.any():
             return None
         with np.errstate(invalid="ignore"):
@@ -151,7 +162,7 @@ def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = 
     with ThreadPoolExecutor(max_workers=min(4, os.cpu_count() or 1)) as pool:
         size = 0
         while size <= bound and empty_run < 2:
-            batch = [sz for sz in range(size, min(size + sizes_per_batch, bound + 1))]
+            batch = list(range(size, min(size + sizes_per_batch, bound + 1)))
             ds = [d for sz in batch for d in ((0,) if sz == 0 else (sz, -sz))]
             results = dict(zip(ds, pool.map(transitions, ds)))
             for sz in batch:
@@ -167,16 +178,26 @@ def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = 
             size += sizes_per_batch
     if not steps:
         raise PlanningError("no valid motion between any two neighbouring k rows of the grid")
-    offsets = np.array(offsets)
-    max_shift = int(np.max(np.abs(offsets)))
-    step_all = np.stack(steps, axis=1)  # (nk-1, D, na)
+    return np.array(offsets), np.stack(steps, axis=1)
+
+
+def _forward(grid: RmpGrid, objective: str, epsilon: float, cost: np.ndarray, offsets: np.ndarray,
+             step_all: np.ndarray, first: np.ndarray):
+    """The forward pass: the best value of every state, row by row from the start columns ``first``.
+
+    Returns (value, second, back, turns): the objective's value per state (and the tie-break of "max"),
+    the column each state is reached from, and the turns in place at the corner stops.
+    """
+    space = grid.space
+    nk = grid.k.size
+    na = _columns(grid)
+    circular = grid.circular
+    shift = transition_shifts(grid)
     ar = np.arange(na)
     src_cache: dict[int, np.ndarray] = {}
-
     value = np.full((nk, na), np.inf)
     back = np.full((nk, na), -1, dtype=np.int64)
     second = np.full((nk, na), np.inf)
-    first = np.flatnonzero(np.isfinite(cost[0])) if free_ends else np.array([start])
     if objective == "max":
         value[0, first] = cost[0, first]
         second[0, first] = 0.0
@@ -218,12 +239,14 @@ def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = 
             raise PlanningError(f"no valid motion reaches k = {grid.k[i + 1]:g} (last reachable k = {grid.k[i]:g})"
                                 + (f"; k ranges with no valid state: {ranges}" if ranges else
                                    ": the joint speeds needed exceed the robot's limits there"), invalid_k_ranges(grid))
-    if free_ends and np.isfinite(value[-1]).any():
-        last = value[-1] if objective != "max" else np.where(value[-1] <= value[-1].min() * (1 + 1e-12), second[-1], np.inf)
-        goal = int(np.argmin(last))
-    if not np.isfinite(value[-1, goal]):
-        raise PlanningError(f"the goal state (k = {grid.k[-1]:g}, delta-alpha = {np.degrees(grid.dalpha[goal]):g} deg) "
-                            "cannot be reached by a valid motion from the start")
+    return value, second, back, turns
+
+
+def _backtrack(grid: RmpGrid, back: np.ndarray, turns: dict, goal: int) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, columns) of the path ending at ``goal``, with the columns of each turn at a corner stop."""
+    nk = grid.k.size
+    na = _columns(grid)
+    circular = grid.circular
     cols = np.empty(nk, dtype=np.int64)
     cols[-1] = goal
     for i in range(nk - 1, 0, -1):
@@ -244,8 +267,7 @@ def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = 
         else:
             rows_out.append(i)
             cols_out.append(int(cols[i]))
-    rows_out, cols_out = np.array(rows_out), np.array(cols_out)
-    return DpResult(rows_out, cols_out, float(value[-1, goal]), objective, time.perf_counter() - t0, max_shift)
+    return np.array(rows_out), np.array(cols_out)
 
 
 def _turn_in_place(value, second, cost, objective, epsilon, step_deg, circular):

@@ -7,11 +7,11 @@ import numpy as np
 
 from .._checks import finite_scalar
 from ..cost import StateStatus, state_cost
-from ..errors import InputError
+from ..errors import InputError, PlanningError
 from .objectives import STATE_COST_OF, check_objective
 from .rmp import RmpSpace, Validity, state_validity
 
-__all__ = ["RmpGrid", "evaluate_grid", "invalid_k_ranges"]
+__all__ = ["RmpGrid", "evaluate_grid", "invalid_k_ranges", "start_goal_columns"]
 
 
 @dataclass(frozen=True)
@@ -116,3 +116,16 @@ def invalid_k_ranges(grid: RmpGrid) -> list[tuple[float, float, str]]:
         out.append((float(grid.k[i]), float(grid.k[j]), reason))
         i = j + 1
     return out
+
+
+# Eq. 15
+def start_goal_columns(grid: RmpGrid, objective: str = "mechanical-work") -> tuple[int, int]:
+    """Eq. (15): the delta-alpha columns of least state cost among the valid states at k_min and k_max
+    (the state cost the objective works on, :meth:`RmpGrid.state_cost_of`; |dx| for the paper's)."""
+    for row, name in ((0, "start (k = 0)"), (-1, "goal (k = n l)")):
+        if not grid.valid[row].any():
+            ranges = "; ".join(f"k {a:g}..{b:g}: {r}" for a, b, r in invalid_k_ranges(grid))
+            raise PlanningError(f"no valid state at the {name}; k ranges with no valid state: {ranges}",
+                                invalid_k_ranges(grid))
+    c = np.where(grid.valid, grid.state_cost_of(objective), np.inf)
+    return int(np.argmin(c[0])), int(np.argmin(c[-1]))

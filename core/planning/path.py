@@ -9,7 +9,8 @@ from ..cost import DeviationParts, StateStatus, state_cost, tcp_frames
 from ..errors import InputError
 from ..ik import status_of
 from .objectives import STATE_COST_OF, DEFAULT_EPSILON, check_objective, max_deviation, mean_deviation, mechanical_work
-from .rmp import TURNABLE_JOINTS, RmpSpace, Validity, state_validity
+from .rmp import (TURNABLE_JOINTS, RmpSpace, Validity, joint_difference, joint_speed_limits, joint_step_ok,
+                  state_validity)
 
 __all__ = ["EvaluatedPath", "evaluate_path", "unwrap_joints", "baseline_samples", "constant_heading_samples",
            "MAX_TURN_STEP_DEG", "PART_NAMES"]
@@ -155,11 +156,12 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
     both = np.isfinite(q[:-1]).all(axis=1) & np.isfinite(q[1:]).all(axis=1)
     if both.any():
         dt = np.diff(k) * space.seconds_per_k(k[1:])
-        v = task.resource.robot.kinematics.velocity * thr.joint_speed_fraction
+        v = joint_speed_limits(task, thr)
+        moving = np.diff(k) != 0  # a stop takes the time it needs
+        fast = both & moving & ~joint_step_ok(task, q[:-1], q[1:], dt, thr)  # the motion rule of .rmp
         with np.errstate(divide="ignore", invalid="ignore"):
-            need = np.abs(np.diff(q, axis=0)) / dt[:, None]
-        need[np.diff(k) == 0] = 0.0  # a stop takes the time it needs
-        fast = both & np.any(need > v + 1e-9, axis=1)
+            need = np.abs(joint_difference(q[:-1], q[1:])) / dt[:, None]  # for the message only
+        need[~moving] = 0.0
         for a, b in _ranges(k[:-1], fast):
             i0, i1 = int(np.searchsorted(k, a)), int(np.searchsorted(k, b))
             worst = need[i0:i1 + 1].max(axis=0) / v

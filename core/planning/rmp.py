@@ -33,7 +33,8 @@ from ..ik import elbow_threshold, shoulder_distance_m, within_limits
 from ..task import MillingTask
 
 __all__ = ["Validity", "ValidityThresholds", "RmpSpace", "state_validity", "joint_step_ok",
-           "TURNABLE_JOINTS", "joint_difference"]
+           "TURNABLE_JOINTS", "joint_difference", "joint_speed_limits", "joint_motion", "joint_within_limit",
+           "SPEED_TOLERANCE_RAD"]
 
 TURNABLE_JOINTS = np.array([True, False, False, True, False, True])  # A1, A4, A6 wrap by whole turns
 
@@ -94,20 +95,51 @@ def state_validity(task: MillingTask, q: np.ndarray, reachable: np.ndarray,
     return out
 
 
+# The motion-validity rule, one place for every planner and the path check: a joint's motion between two
+# states is its difference, the short way round for A1, A4 and A6, and it must fit into the time the feed
+# takes, at the joint's allowed speed: |dq_j| <= v_j dt (+ SPEED_TOLERANCE_RAD).
+SPEED_TOLERANCE_RAD = 1e-9
+
+
+def joint_speed_limits(task: MillingTask, thresholds: ValidityThresholds, margin: float = 1.0) -> np.ndarray:
+    """(6,) the speed each joint may use (rad/s): rated x ``joint_speed_fraction`` x ``margin``."""
+    return task.resource.robot.kinematics.velocity * thresholds.joint_speed_fraction * margin
+
+
+def joint_motion(d, joint: int):
+    """A difference of joint ``joint``'s values, the short way round if the joint turns whole turns.
+
+    Keeps the dtype of ``d`` (the DP tests in single precision)."""
+    if not TURNABLE_JOINTS[joint]:
+        return d
+    two_pi = np.asarray(2 * np.pi, dtype=np.asarray(d).dtype)
+    return d - two_pi * np.rint(d / two_pi)
+
+
+def joint_within_limit(d, joint: int, limit):
+    """True where joint ``joint`` covers the difference ``d`` within ``limit`` (rad; v_j dt)."""
+    with np.errstate(invalid="ignore"):
+        return np.abs(joint_motion(d, joint)) <= limit + SPEED_TOLERANCE_RAD
+
+
 def joint_difference(q_from: np.ndarray, q_to: np.ndarray) -> np.ndarray:
     """Joint motion q_to - q_from (..., 6), the short way round for the joints that turn whole turns."""
     d = np.asarray(q_to, dtype=float) - np.asarray(q_from, dtype=float)
-    turn = d[..., TURNABLE_JOINTS]
-    d[..., TURNABLE_JOINTS] = turn - (2 * np.pi) * np.rint(turn / (2 * np.pi))
-    return d
+    return np.stack([joint_motion(d[..., j], j) for j in range(6)], axis=-1)
 
 
-def joint_step_ok(task: MillingTask, q_from, q_to, dt_s, thresholds: ValidityThresholds) -> np.ndarray:
-    """True where every joint covers q_to - q_from within dt_s at its allowed speed: (..., 6) -> (...)."""
-    v = task.resource.robot.kinematics.velocity * thresholds.joint_speed_fraction
-    dq = np.abs(joint_difference(q_from, q_to))
-    with np.errstate(invalid="ignore"):
-        return np.all(dq <= v * np.asarray(dt_s)[..., None] + 1e-12, axis=-1)
+def joint_step_ok(task: MillingTask, q_from, q_to, dt_s, thresholds: ValidityThresholds,
+                  margin: float = 1.0) -> np.ndarray:
+    """True where every joint covers q_to - q_from within dt_s at its allowed speed: (..., 6) -> (...).
+
+    ``margin`` < 1 keeps a reserve, for motions checked on interpolated joint values (T-RRT's chart)."""
+    v = joint_speed_limits(task, thresholds, margin)
+    d = np.asarray(q_to, dtype=float) - np.asarray(q_from, dtype=float)
+    dt = np.asarray(dt_s, dtype=float)
+    ok = np.ones(d.shape[:-1], dtype=bool)
+    for j in range(6):
+        ok &= joint_within_limit(d[..., j], j, v[j] * dt)
+    return ok
 
 
 @dataclass(frozen=True)

@@ -22,10 +22,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError, PlanningError
-from .grid import RmpGrid
+from .grid import RmpGrid, start_goal_columns
 from .objectives import DEFAULT_EPSILON
-from .dp import start_goal_columns
-from .rmp import joint_difference
+from .rmp import joint_difference, joint_step_ok
+
+# T-RRT checks motions on joint values interpolated between grid nodes; its path is then resampled and
+# evaluated exactly, where the joints' true motion differs a little from the interpolated one. A 5 %
+# speed reserve in the chart keeps the exact motion within the limits (the only margin on top of
+# ValidityThresholds.joint_speed_fraction, and only here).
+CHART_SPEED_MARGIN = 0.95
 
 __all__ = ["TrrtResult", "plan_trrt", "Chart"]
 
@@ -51,7 +56,7 @@ class Chart:
     the same physical heading on both sides. A point is valid when the grid nodes around it are.
     """
 
-    def __init__(self, grid: RmpGrid, speed_margin: float = 0.95):
+    def __init__(self, grid: RmpGrid, speed_margin: float = CHART_SPEED_MARGIN):
         space = grid.space
         self.k0 = float(grid.k[0])
         self.dk = float(grid.k[1] - grid.k[0])
@@ -71,7 +76,7 @@ class Chart:
         self.n_edges = prod.n
         self.theta_edge = np.degrees(np.concatenate([[0.0], np.cumsum(space.corner_angles)]))
         self.sec_per_k_edge = np.array([e.length for e in prod.edges]) / prod.l / space.task.process.cutting.feed_rate_m_s
-        self.vmax = space.task.resource.robot.kinematics.velocity * space.thresholds.joint_speed_fraction * speed_margin
+        self.task, self.thresholds, self.speed_margin = space.task, space.thresholds, float(speed_margin)
         self.k_max = float(prod.k_max)
 
     def edge(self, k):
@@ -134,9 +139,8 @@ class Chart:
         valid, _, q = self.lookup(ks, ps)
         if not valid.all():
             return False
-        dq = np.abs(joint_difference(q[:-1], q[1:]))
         dt = np.diff(ks) * self.sec_per_k_edge[self.edge(ks[1:])]
-        return bool(np.all(dq <= self.vmax * dt[:, None]))
+        return bool(np.all(joint_step_ok(self.task, q[:-1], q[1:], dt, self.thresholds, self.speed_margin)))
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,7 @@ def test_dp_follows_a_known_valley_exactly(square, straight_space, synthetic_gri
 def test_dp_equals_exhaustive_search_on_a_small_problem(square, objective, straight_space, synthetic_grid):
     import itertools
 
-    from stiffmill.core.planning.dp import start_goal_columns
+    from stiffmill.core.planning.grid import start_goal_columns
 
     # 7 rows x 7 columns (-30..30 deg by 10); A1 = delta-alpha / 4 may move 105 deg/s x dt = 5.25 deg per row,
     # i.e. delta-alpha 21 deg: transitions of at most 2 columns; one state made invalid

@@ -8,7 +8,8 @@ import pytest
 
 from stiffmill.core.errors import InputError, PlanningError
 from stiffmill.core.planning import RmpSpace, Validity, ValidityThresholds, evaluate_grid, invalid_k_ranges
-from stiffmill.core.planning.dp import start_goal_columns, transition_shifts
+from stiffmill.core.planning.dp import transition_shifts
+from stiffmill.core.planning.grid import start_goal_columns
 from stiffmill.core.planning.rmp import joint_difference, joint_step_ok, state_validity
 from stiffmill.core.process import FrameConstraint, ProcessFrameConstraints
 from stiffmill.core.product import Edge, ProductModel
