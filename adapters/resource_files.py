@@ -81,7 +81,7 @@ def load_robot(robot: str | Path = "kuka_kr270_r2700_ultra") -> Robot:
         raise InputError(f"{where}.mass_table.links", len(links), "needs one entry per joint (6)")
     by_joint = {e.get("joint"): e for e in links}
     masses, com, frames = [], [], []
-    for i, name in enumerate(kin.joint_names):
+    for name in kin.joint_names:
         e = by_joint.get(name)
         w = f"{where}.mass_table.links[{name}]"
         if e is None:

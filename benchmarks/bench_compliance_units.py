@@ -198,7 +198,7 @@ def main() -> None:
         passes[u]["3 TCP"] = ok
         print(f"   {u:9s} " + " ".join(f"{c_:>17s}" for c_ in cells)
               + f"  {kv.min():9.3g} {med:9.3g} {kv.max():9.3g}            {'PASS' if ok else 'fail'}")
-    print(f"   force at those states, N: " + "; ".join(
+    print("   force at those states, N: " + "; ".join(
         f"|F| {np.linalg.norm(s_ref.force_base_n[i]):.0f}" for i in idx))
 
     # ------------------------------------------------------------------ 4

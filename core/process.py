@@ -17,12 +17,16 @@ are not a milling DoF in this version and are rejected.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._checks import finite_array, finite_scalar
 from .errors import InputError
 from .frames import euler_zyx
+
+if TYPE_CHECKING:  # force imports process at run time for the frame constraints' users; no cycle here
+    from .force import CuttingParameters, Material
 
 __all__ = ["FrameConstraint", "ProcessFrameConstraints", "ProcessModel", "AXES", "FORCE_MODELS"]
 

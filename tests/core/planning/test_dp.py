@@ -1,7 +1,6 @@
 """The global DP planner: exact on a hand-made valley, never worse than the baseline, valid motions."""
 from __future__ import annotations
 
-from dataclasses import replace
 
 import numpy as np
 import pytest
