@@ -69,7 +69,8 @@ class FrameConstraint:
     @property
     def is_free(self) -> bool:
         """True for a Range of positive width."""
-        return self.kind == "Range" and self.maximum > self.minimum
+        return self.kind == "Range" and self.maximum is not None and self.minimum is not None \
+            and self.maximum > self.minimum
 
 
 @dataclass(frozen=True)
@@ -100,9 +101,10 @@ class ProcessFrameConstraints:
     @property
     def dalpha_bounds(self) -> tuple[float, float]:
         """(delta_alpha_min, delta_alpha_max) in rad (Eq. 14); (0, 0) when A is fixed."""
-        if self.A.kind != "Range":
+        a = self.A
+        if a.kind != "Range" or a.minimum is None or a.maximum is None:  # a Range always has both
             return 0.0, 0.0
-        return self.A.minimum - self.A.value, self.A.maximum - self.A.value
+        return a.minimum - a.value, a.maximum - a.value
 
     def process_frame(self, dalpha) -> np.ndarray:
         """T_p^proc(delta_alpha) of Eq. (2): (...) rad -> (..., 4, 4)."""

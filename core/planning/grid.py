@@ -93,7 +93,7 @@ def evaluate_grid(space: RmpSpace, k_step: float = 1.0, dalpha_step_deg: float =
     cost = np.where(ok, s.cost_m.reshape(shape) * 1e3, np.nan)
     dev_product = np.where(ok[..., None], s.deviation_product_m.reshape(shape + (3,)) * 1e3, np.nan)
     process = None
-    if parts:
+    if s.parts is not None:
         process = np.where(ok, np.linalg.norm(s.parts.process_m, axis=-1).reshape(shape) * 1e3, np.nan)
     return RmpGrid(space, k, a, cost, s.q.reshape(shape + (6,)), validity, time.perf_counter() - t0,
                    dev_product, process)
@@ -101,7 +101,7 @@ def evaluate_grid(space: RmpSpace, k_step: float = 1.0, dalpha_step_deg: float =
 
 def invalid_k_ranges(grid: RmpGrid) -> list[tuple[float, float, str]]:
     """The stretches of k where no delta-alpha gives a valid state, with the most common reason."""
-    dead = ~grid.valid.any(axis=1)
+    dead = np.asarray(~grid.valid.any(axis=1))
     out = []
     i = 0
     while i < dead.size:

@@ -58,6 +58,7 @@ class EvaluatedPath:
         if name == "total":
             return self.cost_mm
         if name in ("feed", "contour", "depth"):
+            assert self.deviation_product_m is not None, "evaluate_path sets the product-frame deviation"
             v = np.abs(self.deviation_product_m[:, ("feed", "contour", "depth").index(name)]) * 1e3
         elif name in ("offset", "weight", "process"):
             v = np.linalg.norm(getattr(self.parts, f"{name}_m"), axis=-1) * 1e3
@@ -90,7 +91,7 @@ def unwrap_joints(space: RmpSpace, q: np.ndarray) -> tuple[np.ndarray, list[str]
     """
     kin = space.task.resource.robot.kinematics
     q = np.array(q, dtype=float)
-    problems = []
+    problems: list[str] = []
     ok = np.all(np.isfinite(q), axis=1)
     if not ok.any():
         return q, problems

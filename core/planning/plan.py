@@ -43,7 +43,7 @@ class PlanOptions:
     """How to plan: planner, objective, seed and limits, grid resolution, validity thresholds."""
 
     planner: str = "dp"
-    objective: str | None = None  # DEFAULT_OBJECTIVE for the DP, Eq. 12's mechanical work for T-RRT
+    objective: str = ""  # empty (or None): DEFAULT_OBJECTIVE for the DP, Eq. 12's mechanical work for T-RRT
     seed: int = 1
     time_limit_s: float = 10.0
     epsilon: float = DEFAULT_EPSILON
@@ -55,7 +55,7 @@ class PlanOptions:
     def __post_init__(self):
         if self.planner not in PLANNERS:
             raise InputError("planner", self.planner, f"must be one of {', '.join(PLANNERS)}")
-        if self.objective is None:
+        if not self.objective:
             object.__setattr__(self, "objective", "mechanical-work" if self.planner == "trrt" else DEFAULT_OBJECTIVE)
         check_objective(self.objective)
         if self.planner == "trrt" and self.objective != "mechanical-work":
@@ -230,7 +230,8 @@ def plan_task(task: MillingTask, configuration: int, options: PlanOptions = Plan
 
     t2 = time.perf_counter()
     path = evaluate_path(space, k, dalpha, options.epsilon)
-    baseline = evaluate_path(space, *baseline_samples(space, grid.k), options.epsilon)
+    k0, dalpha0 = baseline_samples(space, grid.k)
+    baseline = evaluate_path(space, k0, dalpha0, options.epsilon)
     constant = best_constant_heading(grid, options.objective)
     baselines = {"delta_alpha_zero": baseline, "constant_heading": None if constant is None else constant[1],
                  "input_orientation": None}
