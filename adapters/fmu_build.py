@@ -3,8 +3,10 @@
 Per-model data -- kinematics, masses and centres of mass, the tool, the compliance tables, value
 references -- are generated into ``model_data.h`` from the same variable list that renders
 ``modelDescription.xml``; the hand-written C in ``fmu/`` (the model and the FMI glue) is compiled with the
-system C compiler. The FMU carries its C sources (and ``buildDescription.xml``) so that importers can
-rebuild it on other platforms. No Python runs inside the FMU.
+system C compiler against the official FMI headers vendored in ``fmu/include/``. Both are package data of
+``stiffmill.fmu``, found with :mod:`importlib.resources`, so a wheel builds FMUs as a checkout does. The FMU
+carries its C sources (and ``buildDescription.xml``) so that importers can rebuild it on other platforms.
+No Python runs inside the FMU.
 """
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ import tempfile
 import uuid
 import zipfile
 from dataclasses import dataclass
+from importlib import metadata, resources
 from pathlib import Path
 
 import numpy as np
@@ -23,9 +26,13 @@ from stiffmill.core.compliance import COEFFICIENT_NAMES
 from stiffmill.core.errors import FmuBuildError, InputError
 from stiffmill.core.resource import Resource
 
-__all__ = ["Variable", "variables", "build_fmu", "FMU_SOURCES", "model_description", "model_data_header"]
+__all__ = ["Variable", "variables", "build_fmu", "FMU_SOURCES", "FMI_HEADERS", "model_description", "model_data_header"]
 
-FMU_SOURCES = Path(__file__).resolve().parents[1] / "fmu"
+# the package stiffmill.fmu: fmu/ in a checkout and an editable install, package data in a wheel
+FMU_SOURCES = resources.files("stiffmill.fmu")
+C_SOURCES = ("compliance_model.c", "compliance_model.h", "fmi2_glue.c", "fmi3_glue.c")
+FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+               3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
 MODEL_IDENTIFIER = "stiffmill_compliance"
 HOME = np.radians([0.0, -90.0, 90.0, 0.0, 0.0, 0.0])
 UNITS = {"rad": {"rad": 1}, "N": {"kg": 1, "m": 1, "s": -2}, "N.m": {"kg": 1, "m": 2, "s": -2}, "m": {"m": 1},
@@ -153,9 +160,15 @@ def _common_attrs(v: Variable) -> list[str]:
     return attrs
 
 
+def _generation_tool() -> str:
+    """``stiffmill <version>``, the version from the installed package's metadata (pyproject.toml's)."""
+    return f"stiffmill {metadata.version('stiffmill')}"
+
+
 def model_description(resource: Resource, fmi: int, token: str, sources: list[str]) -> str:
     """``modelDescription.xml`` for FMI 2.0 or 3.0, from :func:`variables`."""
     vs = variables(resource)
+    tool = _esc(_generation_tool())
     name = f"{resource.robot.name} compliance ({resource.compliance.units})"
     desc = ("Joint torques, joint deflections and TCP deviation of the robot under the process force and its "
             "own weight (Diaz Posada et al. 2017, Eq. 3-10), as in stiffmill.core")
@@ -175,7 +188,7 @@ def model_description(resource: Resource, fmi: int, token: str, sources: list[st
         outs = "\n".join(f'      <Unknown index="{vs.index(v) + 1}" dependencies="{deps}"/>' for v in outputs)
         return f'''<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="{_esc(name)}" guid="{token}" description="{_esc(desc)}"
-  generationTool="stiffmill 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+  generationTool="{tool}" variableNamingConvention="flat" numberOfEventIndicators="0">
   <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" {common}>
     <SourceFiles>{files}</SourceFiles>
   </ModelExchange>
@@ -206,7 +219,7 @@ def model_description(resource: Resource, fmi: int, token: str, sources: list[st
     init = "\n".join(f'    <InitialUnknown valueReference="{v.vr}" dependencies="{deps}"/>' for v in outputs)
     return f'''<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="3.0" modelName="{_esc(name)}" instantiationToken="{token}" description="{_esc(desc)}"
-  generationTool="stiffmill 0.1.0" variableNamingConvention="flat">
+  generationTool="{tool}" variableNamingConvention="flat">
   <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" {common3}/>
   <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true" {common3}/>
 {_units_variables(units, rows)}  <ModelStructure>
@@ -231,10 +244,9 @@ def _build_description(fmi: int, sources: list[str]) -> str:
 '''
 
 
-def _fmi_headers() -> Path:
-    import fmpy
-
-    return Path(fmpy.__file__).parent / "c-code"
+def _missing_files(fmu_dir: Path, fmi: int) -> list[str]:
+    wanted = [*C_SOURCES, *(f"include/{h}" for h in FMI_HEADERS[fmi])]
+    return [f for f in wanted if not (fmu_dir / f).is_file()]
 
 
 def find_compiler(cc: str | None = None) -> str:
@@ -253,25 +265,28 @@ def build_fmu(resource: Resource, out_path: str | Path, fmi: int = 2, cc: str | 
         raise FmuBuildError("the resource has an A2 counterbalance, which the compliance FMU does not model yet; "
                             "build the FMU from a resource without one")
     compiler = find_compiler(cc)
-    if not (FMU_SOURCES / "compliance_model.c").is_file():
-        raise FmuBuildError(f"the FMU's C sources are not at {FMU_SOURCES}; build FMUs from a stiffmill source "
-                            "checkout (pip install -e .)")
     out = Path(out_path)
     token = _token(resource, fmi)
     glue = f"fmi{fmi}_glue.c"
     sources = ["compliance_model.c", glue, "compliance_model.h", "model_data.h"]
-    with tempfile.TemporaryDirectory(prefix="stiffmill-fmu-") as tmp:
+    with resources.as_file(FMU_SOURCES) as fmu_dir, tempfile.TemporaryDirectory(prefix="stiffmill-fmu-") as tmp:
+        fmu_dir = Path(fmu_dir)
+        missing = _missing_files(fmu_dir, fmi)
+        if missing:
+            raise FmuBuildError(f"the FMU's C sources or FMI headers are missing from {fmu_dir} ({', '.join(missing)}): "
+                                "the stiffmill installation is incomplete; reinstall it")
         src = Path(tmp) / "sources"
         src.mkdir()
         for f in ("compliance_model.c", "compliance_model.h", glue):
-            shutil.copy(FMU_SOURCES / f, src / f)
+            shutil.copy(fmu_dir / f, src / f)
         (src / "model_data.h").write_text(model_data_header(resource, token))
         (src / "buildDescription.xml").write_text(_build_description(fmi, sources))
         platform = "linux64" if fmi == 2 else "x86_64-linux"
         so = Path(tmp) / "binaries" / platform / f"{MODEL_IDENTIFIER}.so"
         so.parent.mkdir(parents=True)
+        # -I: the generated and copied sources, then the vendored FMI headers (searched before the system's folders)
         cmd = [compiler, "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-Werror=implicit-function-declaration", "-shared",
-               "-fPIC", "-O2", "-fvisibility=hidden", "-I", str(src), "-I", str(_fmi_headers()),
+               "-fPIC", "-O2", "-fvisibility=hidden", "-I", str(src), "-I", str(fmu_dir / "include"),
                str(src / "compliance_model.c"), str(src / glue), "-o", str(so), "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:

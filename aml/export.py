@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import uuid
 from datetime import datetime, timezone
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -122,7 +123,7 @@ def aml_document(task: MillingTask, configuration: int, file_name: str, files: d
     root = etree.Element(NS + "CAEXFile", nsmap={None: CAEX3_NS, "xsi": XSI}, SchemaVersion="3.0", FileName=file_name)
     root.set(f"{{{XSI}}}schemaLocation", f"{CAEX3_NS} CAEX_ClassModel_V.3.0.xsd")
     w.sub(root, "SuperiorStandardVersion").text = "AutomationML 2.10"
-    w.sub(root, "SourceDocumentInformation", OriginName="stiffmill", OriginID="stiffmill", OriginVersion="0.1.0",
+    w.sub(root, "SourceDocumentInformation", OriginName="stiffmill", OriginID="stiffmill", OriginVersion=metadata.version("stiffmill"),
           LastWritingDateTime=datetime(2026, 1, 1, tzinfo=timezone.utc).isoformat(), OriginVendor="stiffmill",
           OriginProjectTitle=task.name or file_name)
     ih = w.sub(root, "InstanceHierarchy", Name="MillingCell")

@@ -2,14 +2,19 @@
 from __future__ import annotations
 
 import ctypes
+import os
+import re
 import shutil
 import subprocess
 import sys
+import zipfile
+from importlib import metadata
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from stiffmill.adapters.fmu_build import build_fmu
+from stiffmill.adapters.fmu_build import build_fmu, find_compiler
 from stiffmill.core.compliance import joint_deflections
 from stiffmill.core.errors import FmuBuildError
 from stiffmill.core.robot import tcp_pose
@@ -29,10 +34,19 @@ def core_outputs(resource, q, f):
     return np.concatenate([tau, dq, d, np.linalg.norm(d, axis=-1, keepdims=True)], axis=-1)
 
 
+def need_compiler():
+    """Skip without a C compiler ($CC, cc or gcc) -- but fail under CI (CI set), which must not hide a missing one."""
+    try:
+        find_compiler()
+    except FmuBuildError:
+        if os.environ.get("CI"):
+            pytest.fail("no C compiler (cc or gcc) on this CI machine: the FMU tests cannot run; install gcc")
+        pytest.skip("no C compiler on this machine")
+
+
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory, resource):
-    if shutil.which("cc") is None and shutil.which("gcc") is None:
-        pytest.skip("no C compiler on this machine")
+    need_compiler()
     d = tmp_path_factory.mktemp("fmu")
     return {2: build_fmu(resource, d / "c2.fmu", 2), 3: build_fmu(resource, d / "c3.fmu", 3)}
 
@@ -44,14 +58,45 @@ def test_fmpy_validate_finds_no_problems(fmus, fmi):
     assert validate_fmu(str(fmus[fmi])) == []
 
 
+def fmutool_check(fmu):
+    """``fmutool -input FMU -check``: its exit code and its log as (level, message) pairs."""
+    tool = shutil.which("fmutool") or str(Path(sys.executable).with_name("fmutool"))
+    if not os.path.exists(tool):
+        pytest.skip("fmutool (fmu-manipulation-toolbox) is not installed")
+    r = subprocess.run([tool, "-input", str(fmu), "-check"], capture_output=True, text=True, timeout=120)
+    log = []
+    for line in (r.stdout + r.stderr).splitlines():
+        m = re.fullmatch(r"(?:\x1b\[[0-9;]*m)*([A-Z]+)\s*\| (.*?)(?:\x1b\[[0-9;]*m)*", line.strip())
+        if m:
+            log.append((m.group(1), m.group(2).strip()))
+    return r.returncode, log, r.stdout + r.stderr
+
+
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_fmu_manipulation_toolbox_check(fmus, fmi):
-    tool = shutil.which("fmutool") or str(__import__("pathlib").Path(sys.executable).with_name("fmutool"))
-    if not __import__("os").path.exists(tool):
-        pytest.skip("fmutool (fmu-manipulation-toolbox) is not installed")
-    r = subprocess.run([tool, "-input", str(fmus[fmi]), "-check"], capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stdout + r.stderr
-    assert "semantic error" in (r.stdout + r.stderr) and "compliant" in (r.stdout + r.stderr)
+    rc, log, text = fmutool_check(fmus[fmi])
+    assert rc == 0, text
+    assert [m for lvl, m in log if lvl not in ("INFO", "DEBUG")] == [], text  # no warning, error or fatal line
+    messages = [m for _, m in log]
+    # both verdicts, each as the whole line: the schema check and the semantic check
+    assert f"This FMU seems to be compliant with FMI-{fmi}.0." in messages, text
+    assert f"No semantic error against the FMI-{fmi} standard." in messages, text
+
+
+def test_fmu_manipulation_toolbox_check_finds_a_semantic_error(fmus, tmp_path):
+    """The check above can fail: the same FMU with two variables of one name is reported."""
+    bad = tmp_path / "bad.fmu"
+    with zipfile.ZipFile(fmus[2]) as zin, zipfile.ZipFile(bad, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item)
+            if item.filename == "modelDescription.xml":
+                data = data.decode().replace('name="tau2"', 'name="tau1"').encode()
+            zout.writestr(item, data)
+    rc, log, text = fmutool_check(bad)
+    assert rc != 0, text
+    assert ("ERROR", "1 semantic error(s) against the FMI-2 standard.") in log, text
+    assert any(lvl == "ERROR" and "'tau1'" in m for lvl, m in log), text
+    assert "No semantic error against the FMI-2 standard." not in [m for _, m in log], text
 
 
 def _input_table(resource, rng, n=8, seg=0.1):
@@ -150,8 +195,7 @@ def test_every_compliance_reading_is_carried_by_the_fmu(resource, rng, tmp_path,
     """Both scales are fixed parameters of the FMU: an FMU built for another reading equals core in it."""
     from dataclasses import replace
 
-    if shutil.which("cc") is None and shutil.which("gcc") is None:
-        pytest.skip("no C compiler on this machine")
+    need_compiler()
     other = replace(resource, compliance=resource.compliance.with_units(units))
     fmu = build_fmu(other, tmp_path / "c.fmu", 2)
     from fmpy import read_model_description
@@ -202,27 +246,62 @@ def test_bad_inputs_give_a_status_and_a_message_not_a_crash(fmus, fmi):
 
 
 def test_libcosim_loads_and_runs_the_fmi2_fmu(fmus, resource):
-    libcosim = pytest.importorskip("libcosimpy")
+    pytest.importorskip("libcosimpy")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
 
-    assert libcosim
     log_output_level(CosimLogLevel.WARNING)
-    ex = CosimExecution.from_step_size(step_size=int(1e7))  # 10 ms, in ns
+    step = int(1e7)  # 10 ms, in ns
+    ex = CosimExecution.from_step_size(step_size=step)
     idx = ex.add_local_slave(local_slave=CosimLocalSlave(fmu_path=str(fmus[2]), instance_name="robot"))
+    assert idx >= 0 and ex.num_slaves() == 1
     obs = CosimObserver.create_last_value()
     ex.add_observer(observer=obs)
+    override = CosimManipulator.create_override()
+    ex.add_manipulator(manipulator=override)
     names = {(v.name.decode() if isinstance(v.name, bytes) else v.name): v.reference for v in ex.slave_variables(idx)}
+    assert set(INPUTS + OUTPUTS) <= set(names)
     q = np.array([0.2, -1.2, 1.4, 0.3, 0.9, -0.4])
     for i, x in enumerate(q):
         ex.real_initial_value(idx, names[f"q{i + 1}"], float(x))
     ex.real_initial_value(idx, names["Fx"], -142.5)
-    for _ in range(5):
-        assert ex.step()
+    assert ex.status().current_time == 0
+    assert ex.step(5)
+    assert ex.status().current_time == 5 * step  # the co-simulation advanced, five steps of 10 ms
     got = obs.last_real_values(idx, [names[n] for n in OUTPUTS])
     np.testing.assert_allclose(got, core_outputs(resource, q, np.array([-142.5, 0, 0])), rtol=1e-9, atol=1e-14)
+    # inputs changed while it runs: the next steps' outputs follow them
+    q2 = np.array([-0.3, -1.0, 1.1, -0.5, 0.6, 0.8])
+    f2 = np.array([30.0, -80.0, 250.0])
+    assert override.slave_real_values(idx, [names[n] for n in INPUTS], list(q2) + list(f2))
+    assert ex.step(3)
+    assert ex.status().current_time == 8 * step
+    got2 = obs.last_real_values(idx, [names[n] for n in OUTPUTS])
+    np.testing.assert_allclose(got2, core_outputs(resource, q2, f2), rtol=1e-9, atol=1e-14)
+    assert not np.allclose(got2, got)
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_it_compiles_against_the_vendored_fmi_headers(resource, tmp_path, monkeypatch, fmi):
+    """-I points at stiffmill.fmu's include/ (the official headers, licence intact), not at another package's."""
+    import stiffmill.adapters.fmu_build as fb
+
+    need_compiler()
+    include = Path(str(fb.FMU_SOURCES)) / "include"
+    for h in fb.FMI_HEADERS[fmi]:
+        text = (include / h).read_text()
+        assert 'Modelica Association Project "FMI"' in text and "2-Clause BSD License" in text, h
+    calls = []
+    real_run = subprocess.run
+    monkeypatch.setattr(fb.subprocess, "run", lambda cmd, **kw: calls.append(cmd) or real_run(cmd, **kw))
+    build_fmu(resource, tmp_path / "c.fmu", fmi)
+    (cmd,) = calls
+    dirs = [cmd[i + 1] for i, a in enumerate(cmd) if a == "-I"]
+    assert len(dirs) == 2 and Path(dirs[1]) == include, cmd
+    assert not any("fmpy" in a for a in cmd), cmd
 
 
 def test_no_compiler_is_a_clear_error(resource, tmp_path, monkeypatch):
@@ -235,24 +314,24 @@ def test_no_compiler_is_a_clear_error(resource, tmp_path, monkeypatch):
 
 
 def test_cli_writes_the_fmu(tmp_path):
-    from pathlib import Path
-
     project = Path(__file__).resolve().parents[2] / "examples" / "square" / "square.aml"
     out = tmp_path / "kr270.fmu"
     r = subprocess.run([sys.executable, "-m", "stiffmill.plugin.cli", "fmu", str(project), "-o", str(out), "--fmi", "3"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
-    import zipfile
-
-    names = zipfile.ZipFile(out).namelist()
+    with zipfile.ZipFile(out) as zf:
+        names = zf.namelist()
+        md = zf.read("modelDescription.xml").decode()
     assert "binaries/x86_64-linux/stiffmill_compliance.so" in names and "sources/buildDescription.xml" in names
-    assert {"sources/compliance_model.c", "sources/fmi3_glue.c", "sources/model_data.h"} <= set(names)
+    # the sources are what an importer needs to rebuild it (against its own FMI headers), nothing else
+    assert sorted(n for n in names if n.startswith("sources/")) == [
+        "sources/buildDescription.xml", "sources/compliance_model.c", "sources/compliance_model.h",
+        "sources/fmi3_glue.c", "sources/model_data.h"]
+    assert f'generationTool="stiffmill {metadata.version("stiffmill")}"' in md
 
 
 @pytest.mark.parametrize("fmi, platform", [(2, "linux64"), (3, "x86_64-linux")])
 def test_only_fmi_symbols_are_exported_and_the_token_is_stable(fmus, resource, tmp_path, fmi, platform):
-    import zipfile
-
     nm = shutil.which("nm")
     if nm is None:
         pytest.skip("nm (binutils) is not installed")
