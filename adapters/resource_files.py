@@ -64,10 +64,10 @@ def load_robot(robot: str | Path = "kuka_kr270_r2700_ultra") -> Robot:
     if urdf_path.resolve().parent != path.parent.resolve():
         raise InputError(f"{where}.urdf", str(urdf_path), "must name a file in the robot's own folder")
     try:
-        urdf = urdf_path.read_text(encoding="utf-8")
+        urdf = urdf_path.read_bytes()  # decoded by its own XML declaration
     except OSError as exc:
         raise InputError(f"{where}.urdf", str(urdf_path), f"cannot be read: {exc.strerror}") from None
-    kin = kinematics_from_urdf(urdf, doc.get("flange_link", "tool0"))
+    kin = kinematics_from_urdf(urdf, doc.get("flange_link", "tool0"), source=str(urdf_path))
     o = _field(doc, "opw", where)
     try:
         opw = OpwParameters(*(float(mm_to_m(_field(o, f"{n}_mm", f"{where}.opw")))

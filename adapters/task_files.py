@@ -1,77 +1,190 @@
 """The JSON task format (``stiffmill.task/1``): a milling task in mm and deg, read into a core task.
 
 Lengths are in mm and angles in deg in the file (the keys say so); they become SI here. Every error
-names the file and the field. See ``examples/square/task.json``.
+names the file, the line (when the task was read from text, :func:`load_task`, :func:`task_from_text`)
+and the field as the file spells it, with the value as written: ``task.json:97: process.depth_of_cut_mm
+= 2000: outside the plausible range 0.001..100 mm of the depth of cut a_p``. Edges are named 1-based
+beside their JSON index (``product.edges[1].tool_dir (edge 2 of 4 'B-C')``). The plausible ranges are
+the core's (:class:`~stiffmill.core.force.CuttingParameters`, :class:`~stiffmill.core.product.Edge`,
+:class:`~stiffmill.core.product.ProductModel`); a tool pointing upward needs ``"allow_upward_tool": true``
+on the edge or on the product. See ``examples/square/task.json``.
 """
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+import json.decoder
+import json.scanner
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from stiffmill.core.errors import InputError
 from stiffmill.core.force import CuttingParameters, Material, material
 from stiffmill.core.process import AXES, FrameConstraint, ProcessFrameConstraints, ProcessModel
-from stiffmill.core.product import Edge, ProductModel
+from stiffmill.core.product import Edge, ProductModel, edge_label
 from stiffmill.core.task import MillingTask
 
 from .resource_files import load_resource
 from .units import deg_to_rad, mm_to_m, pose_from_xyz_mm_rpy_deg
 
-__all__ = ["TaskFile", "load_task", "task_from_dict", "SCHEMA"]
+__all__ = ["TaskFile", "load_task", "task_from_dict", "task_from_text", "parse_task_json", "SCHEMA"]
 
 SCHEMA = "stiffmill.task/1"
+
+# core field (last part) -> the task file's key, for the cutting parameters and the edges
+_CUTTING_KEYS = {"spindle_speed_rpm": "spindle_speed_rpm", "feed_rate_m_s": "feed_rate_mm_s",
+                 "depth_of_cut_m": "depth_of_cut_mm", "teeth": "teeth", "tool_diameter_m": "tool_diameter_mm",
+                 "width_of_cut_m": "width_of_cut_mm", "milling_mode": "milling_mode",
+                 "spindle_direction": "spindle_direction"}
+_EDGE_KEYS = {"start": "start_mm", "end": "end_mm", "tool_dir": "tool_dir", "feed_dir": "feed_dir",
+              "allow_upward_tool": "allow_upward_tool", "start/end": "start_mm"}
 
 
 @dataclass(frozen=True)
 class TaskFile:
-    """A task read from a file, with the options the file carries beyond the core task."""
+    """A task read from a file, with the options the file carries beyond the core task.
+
+    ``warnings``: what did not stop the import, one line each (an AML project's
+    :attr:`stiffmill.aml.ppr.ImportedTask.warnings`; none for a JSON task).
+    """
 
     task: MillingTask
     configuration: int
     source: str
+    warnings: list = field(default_factory=list)
+
+
+# ---- JSON with positions -------------------------------------------------------------------------
+
+class _Obj(dict):
+    """A JSON object that remembers where it was in the text (for line numbers in messages)."""
+
+    __slots__ = ("text", "start", "end")
+
+
+def parse_task_json(text: str):
+    """``json.loads`` whose objects also know their place in ``text`` (for line numbers in messages)."""
+    dec = json.JSONDecoder()
+
+    def parse_object(s_and_end, strict, scan_once, object_hook, object_pairs_hook, memo=None,
+                     _w=json.decoder.WHITESPACE.match):
+        s, start = s_and_end
+        obj, end = json.decoder.JSONObject(s_and_end, strict, scan_once, object_hook, object_pairs_hook, memo, _w)
+        out = _Obj(obj)
+        out.text, out.start, out.end = s, start - 1, end
+        return out, end
+
+    dec.parse_object = parse_object
+    dec.scan_once = json.scanner.py_make_scanner(dec)
+    return dec.decode(text)
+
+
+def _line_of(obj, key: str | None = None) -> int | None:
+    """Line of ``obj`` (an object read by :func:`parse_task_json`), or of its member ``key``."""
+    if not isinstance(obj, _Obj):
+        return None
+    s, i, end = obj.text, obj.start, obj.end
+    pos = i
+    if key is not None:
+        depth, j, found = 0, i, None
+        while j < end:  # find the member at depth 1, skipping strings and nested values
+            c = s[j]
+            if c == '"':
+                k = j + 1
+                while k < end and s[k] != '"':
+                    k += 2 if s[k] == "\\" else 1
+                if depth == 1 and s[j + 1:k] == key and s[k + 1:k + 32].lstrip().startswith(":"):
+                    found = j
+                    break
+                j = k + 1
+                continue
+            if c in "{[":
+                depth += 1
+            elif c in "}]":
+                depth -= 1
+            j += 1
+        pos = found if found is not None else i
+    return s.count("\n", 0, pos) + 1
 
 
 class _Doc:
     """A JSON object with the path of names that leads to it, for error messages."""
 
-    def __init__(self, data, where: str):
+    def __init__(self, data, path: str, source: str):
+        self.source, self.path = source, path
         if not isinstance(data, dict):
-            raise InputError(where, data, "must be a JSON object")
-        self.data, self.where = data, where
+            raise InputError(self.field(), data, "must be a JSON object")
+        self.data = data
+
+    def field(self, key: str | None = None, label: str = "", obj=None) -> str:
+        """``file:line: path.key`` of a member (or of this object), as messages name it."""
+        line = _line_of(self.data if obj is None and hasattr(self, "data") else obj, key)
+        name = ".".join(p for p in (self.path, key) if p) or "(task)"
+        return f"{self.source}" + (f":{line}" if line else "") + f": {name}" + (f" ({label})" if label else "")
+
+    @property
+    def where(self) -> str:
+        return self.field()
 
     def get(self, key, default=...):
         if key not in self.data:
             if default is ...:
-                raise InputError(f"{self.where}.{key}", None, "is missing")
+                raise InputError(self.field(key), None, "is missing")
             return default
         return self.data[key]
 
     def sub(self, key) -> "_Doc":
-        return _Doc(self.get(key), f"{self.where}.{key}")
+        return _Doc(self.get(key), f"{self.path}.{key}" if self.path else key, self.source)
 
     def number(self, key, default=...):
         v = self.get(key, default)
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise InputError(f"{self.where}.{key}", v, "must be a number")
+            raise InputError(self.field(key), v, "must be a number")
         return float(v)
 
     def vector(self, key, default=...):
         v = self.get(key, default)
         if not isinstance(v, list) or len(v) != 3 or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v):
-            raise InputError(f"{self.where}.{key}", v, "must be a list of 3 numbers")
+            raise InputError(self.field(key), v, "must be a list of 3 numbers")
         return [float(x) for x in v]
+
+    def flag(self, key) -> bool:
+        v = self.get(key, False)
+        if not isinstance(v, bool):
+            raise InputError(self.field(key), v, "must be true or false")
+        return v
+
+    def error(self, key: str, exc: InputError, label: str = "") -> InputError:
+        """The core's error about this object's member ``key``, in the file's terms: its line, its key and
+        the value as written (the core's SI value is not shown)."""
+        value = self.data.get(key) if key in self.data else None
+        detail = getattr(exc, "detail", None) or exc.problem
+        return InputError(self.field(key, label), value, detail)
 
 
 def _constraint(axis: str, doc: _Doc) -> FrameConstraint:
     unit, conv = ("deg", deg_to_rad) if axis in ("A", "B", "C") else ("mm", mm_to_m)
     kind = doc.get("type", "Fixed")
     value = float(conv(doc.number(f"value_{unit}", 0.0)))
-    lo = doc.get(f"min_{unit}", None)
-    hi = doc.get(f"max_{unit}", None)
-    return FrameConstraint(axis, kind, value,
-                           None if lo is None else float(conv(doc.number(f"min_{unit}"))),
-                           None if hi is None else float(conv(doc.number(f"max_{unit}"))))
+    lo = None if doc.get(f"min_{unit}", None) is None else doc.number(f"min_{unit}")
+    hi = None if doc.get(f"max_{unit}", None) is None else doc.number(f"max_{unit}")
+    if kind == "Range" and lo is not None and hi is not None:  # said in the file's unit, not the core's
+        if lo > hi:
+            raise InputError(doc.field(f"min_{unit}"), doc.get(f"min_{unit}"),
+                             f"is greater than max_{unit} = {doc.get(f'max_{unit}')!r}")
+        if axis in ("A", "B", "C") and hi - lo > 360.0 + 1e-9:
+            raise InputError(doc.field(f"max_{unit}"), doc.get(f"max_{unit}"),
+                             f"the range {lo:g}..{hi:g} deg spans more than a full turn")
+    try:
+        return FrameConstraint(axis, kind, value, None if lo is None else float(conv(lo)),
+                               None if hi is None else float(conv(hi)))
+    except InputError as exc:
+        if exc.field.startswith(doc.source):
+            raise
+        key = {"type": "type", "value": f"value_{unit}", "min": f"min_{unit}", "max": f"max_{unit}"}.get(
+            exc.field.rsplit(".", 1)[-1])
+        if key is None:
+            raise InputError(doc.field(), exc.value, exc.problem) from None
+        raise doc.error(key, exc) from None
 
 
 def _material(proc: _Doc, source: str) -> Material:
@@ -80,12 +193,15 @@ def _material(proc: _Doc, source: str) -> Material:
     the table up; coefficients given beside it replace the table's)."""
     raw = proc.get("material")
     if isinstance(raw, str):
-        return material(raw)
-    m = _Doc(raw, f"{proc.where}.material")
+        try:
+            return material(raw)
+        except InputError as exc:
+            raise InputError(proc.field("material"), exc.value, exc.problem) from None
+    m = proc.sub("material")
     known = {"name", "kc1_1_n_mm2", "mc", "radial_ratio", "axial_ratio", "source"}
     unknown = sorted(set(m.data) - known)
     if unknown:
-        raise InputError(f"{m.where}.{unknown[0]}", m.data[unknown[0]], f"unknown field; use {', '.join(sorted(known))}")
+        raise InputError(m.field(unknown[0]), m.data[unknown[0]], f"unknown field; use {', '.join(sorted(known))}")
     coefficients = {"kc1_1_n_mm2", "mc", "radial_ratio"}
     given = sorted(set(m.data) & (coefficients | {"axial_ratio"}))
     base, lookup_error = None, None
@@ -93,8 +209,8 @@ def _material(proc: _Doc, source: str) -> Material:
         try:
             base = material(m.get("name"))
         except InputError as exc:
-            if not given:
-                raise  # a name alone: say it is not in the table
+            if not given:  # a name alone: say it is not in the table
+                raise InputError(m.field("name"), exc.value, exc.problem) from None
             lookup_error = exc
 
     def coefficient(key: str, fallback):
@@ -102,45 +218,77 @@ def _material(proc: _Doc, source: str) -> Material:
             return m.number(key)
         if fallback is None:
             why = f"; {lookup_error.value!r} is not in the material table" if lookup_error else ""
-            raise InputError(f"{m.where}.{key}", None, f"is missing (give it, or the name of a known material){why}")
+            raise InputError(m.field(key), None, f"is missing (give it, or the name of a known material){why}")
         return fallback
 
     if base is not None and given:
         origin = f"{base.source}; {', '.join(given)} given in {source}"
     else:
         origin = base.source if base is not None else f"given in {source}"
-    return Material(str(m.get("name", "custom")),
-                    coefficient("kc1_1_n_mm2", base and base.kc1_1_n_mm2),
-                    coefficient("mc", base and base.mc),
-                    coefficient("radial_ratio", base and base.radial_ratio),
-                    str(m.get("source", origin)),
-                    coefficient("axial_ratio", base.axial_ratio if base else 0.0))
-
-
-def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = None) -> TaskFile:
-    """Build a task from a parsed ``stiffmill.task/1`` document; errors name ``source`` and the field."""
+    args = (str(m.get("name", "custom")), coefficient("kc1_1_n_mm2", base and base.kc1_1_n_mm2),
+            coefficient("mc", base and base.mc), coefficient("radial_ratio", base and base.radial_ratio),
+            str(m.get("source", origin)), coefficient("axial_ratio", base.axial_ratio if base else 0.0))
     try:
-        root = _Doc(data, source)
-        if root.get("schema") != SCHEMA:
-            raise InputError(f"{source}.schema", root.get("schema"), f"must be {SCHEMA!r}")
-        prod = root.sub("product")
-        edges_raw = prod.get("edges")
-        if not isinstance(edges_raw, list) or not edges_raw:
-            raise InputError(f"{prod.where}.edges", edges_raw, "must be a non-empty list of edges")
-        edges = []
-        for i, e in enumerate(edges_raw):
-            d = _Doc(e, f"{prod.where}.edges[{i}]")
-            feed = d.get("feed_dir", None)
-            edges.append(Edge(mm_to_m(d.vector("start_mm")), mm_to_m(d.vector("end_mm")), d.vector("tool_dir"),
-                              None if feed is None else d.vector("feed_dir"), name=str(d.get("name", f"{i + 1}"))))
-        product = ProductModel(tuple(edges), prod.number("l", 100.0))
+        return Material(*args)
+    except InputError as exc:
+        key = exc.field.rsplit(".", 1)[-1]
+        if key in m.data:
+            raise InputError(m.field(key), m.data[key], exc.problem) from None
+        raise
 
-        proc = root.sub("process")
-        ae = proc.get("width_of_cut_mm", None)
-        teeth = proc.get("teeth")
-        if isinstance(teeth, bool) or not isinstance(teeth, (int, float)):
-            raise InputError(f"{proc.where}.teeth", teeth, "must be a whole number >= 1")
-        cutting = CuttingParameters(
+
+def _edges(prod: _Doc) -> list[Edge]:
+    edges_raw = prod.get("edges")
+    if not isinstance(edges_raw, list) or not edges_raw:
+        raise InputError(prod.field("edges"), edges_raw, "must be a non-empty list of edges")
+    edges, n = [], len(edges_raw)
+    for i, e in enumerate(edges_raw):
+        d = _Doc(e, f"{prod.path}.edges[{i}]", prod.source)
+        name = str(d.get("name", f"{i + 1}"))
+        label = edge_label(i, n, name)
+        feed = d.get("feed_dir", None)
+        start, end, tool = d.vector("start_mm"), d.vector("end_mm"), d.vector("tool_dir")
+        feed = None if feed is None else d.vector("feed_dir")
+        allow = d.flag("allow_upward_tool")
+        try:
+            edges.append(Edge(mm_to_m(start), mm_to_m(end), tool, feed, name=name, allow_upward_tool=allow))
+        except InputError as exc:
+            part = exc.field.rsplit(".", 1)[-1]
+            if part == "feed_dir" and feed is None:
+                part = "end"  # the feed direction defaults to end - start
+            key = _EDGE_KEYS.get(part)
+            if key is None:  # the edge as a whole (its length): at the edge object
+                raise InputError(f"{d.field(label=label)} {part}", exc.value,
+                                 getattr(exc, "detail", None) or exc.problem) from None
+            raise d.error(key, exc, label) from None
+    return edges
+
+
+def _product(prod: _Doc) -> ProductModel:
+    edges = _edges(prod)
+    try:
+        return ProductModel(tuple(edges), prod.number("l", 100.0), allow_upward_tool=prod.flag("allow_upward_tool"))
+    except InputError as exc:
+        number = getattr(exc, "edge_number", None)
+        if number is None:
+            if exc.field.startswith(prod.source):
+                raise
+            raise prod.error(exc.field.rsplit(".", 1)[-1], exc) from None
+        d = _Doc(prod.get("edges")[number - 1], f"{prod.path}.edges[{number - 1}]", prod.source)
+        e = edges[number - 1]
+        raise InputError(d.field("tool_dir", edge_label(number - 1, len(edges), e.name)), d.get("tool_dir"),
+                         f"the tool points upward (world z component {e.tool_dir[2]:.3g} > 0.1, against gravity: a "
+                         "spindle below the part pointing up); if that is meant, set \"allow_upward_tool\": true on "
+                         "this edge or on the product") from None
+
+
+def _cutting(proc: _Doc) -> CuttingParameters:
+    ae = proc.get("width_of_cut_mm", None)
+    teeth = proc.get("teeth")
+    if isinstance(teeth, bool) or not isinstance(teeth, (int, float)):
+        raise InputError(proc.field("teeth"), teeth, "must be a whole number >= 1")
+    try:
+        return CuttingParameters(
             spindle_speed_rpm=proc.number("spindle_speed_rpm"),
             feed_rate_m_s=float(mm_to_m(proc.number("feed_rate_mm_s"))),
             depth_of_cut_m=float(mm_to_m(proc.number("depth_of_cut_mm"))),
@@ -150,16 +298,48 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
             milling_mode=proc.get("milling_mode", "down"),
             spindle_direction=proc.get("spindle_direction", "cw"),
         )
+    except InputError as exc:
+        if exc.field.startswith(proc.source):
+            raise
+        key = _CUTTING_KEYS.get(exc.field.rsplit(".", 1)[-1])
+        if key is None or key not in proc.data:
+            raise
+        raise proc.error(key, exc) from None
+
+
+def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = None) -> TaskFile:
+    """Build a task from a parsed ``stiffmill.task/1`` document; errors name ``source``, the field and, for a
+    document read by :func:`parse_task_json`, the line."""
+    try:
+        root = _Doc(data, "", source)
+        if root.get("schema") != SCHEMA:
+            raise InputError(root.field("schema"), root.get("schema"), f"must be {SCHEMA!r}")
+        product = _product(root.sub("product"))
+
+        proc = root.sub("process")
+        cutting = _cutting(proc)
         fc = proc.get("frame_constraints", {})
-        fc_doc = _Doc(fc, f"{proc.where}.frame_constraints")
+        fc_doc = _Doc(fc, f"{proc.path}.frame_constraints", source)
         unknown = set(fc) - set(AXES)
         if unknown:
-            raise InputError(f"{fc_doc.where}", sorted(unknown)[0], f"unknown axis; use {', '.join(AXES)}")
+            raise InputError(fc_doc.field(), sorted(unknown)[0], f"unknown axis; use {', '.join(AXES)}")
         # axes the file leaves out keep Listing 1's defaults (A a full-turn Range, the others Fixed at 0)
-        constraints = ProcessFrameConstraints(**{a: _constraint(a, fc_doc.sub(a)) for a in AXES if a in fc})
-        process = ProcessModel(cutting, _material(proc, source), constraints,
-                               tuple(proc.vector("force_direction", [-1.0, 0.0, 0.0])),
-                               proc.get("teeth_engaged", "paper"), proc.get("force_model", "mechanistic"))
+        try:
+            constraints = ProcessFrameConstraints(**{a: _constraint(a, fc_doc.sub(a)) for a in AXES if a in fc})
+        except InputError as exc:
+            axis = exc.field.rsplit(".", 1)[-1]
+            if exc.field.startswith(source) or axis not in fc:
+                raise
+            raise InputError(fc_doc.field(axis), exc.value, exc.problem) from None
+        mat = _material(proc, source)
+        try:
+            process = ProcessModel(cutting, mat, constraints, tuple(proc.vector("force_direction", [-1.0, 0.0, 0.0])),
+                                   proc.get("teeth_engaged", "paper"), proc.get("force_model", "mechanistic"))
+        except InputError as exc:
+            key = exc.field.rsplit(".", 1)[-1]
+            if exc.field.startswith(source) or key not in proc.data:
+                raise
+            raise InputError(proc.field(key), proc.data[key], exc.problem) from None
 
         resd = root.sub("resource")
         base = resd.get("base_in_world", None)
@@ -171,22 +351,46 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
         if base_dir is not None and (base_dir / str(robot)).is_dir():
             robot = base_dir / str(robot)
         if "torque_unit" in resd.data:
-            raise InputError(f"{resd.where}.torque_unit", resd.get("torque_unit"),
+            raise InputError(resd.field("torque_unit"), resd.get("torque_unit"),
                              "is replaced by compliance_units (e.g. \"N.mm/deg\"): the reading of both table units")
         units = resd.get("compliance_units", None)
         if units is not None:
             from stiffmill.core.compliance import parse_compliance_units
 
-            parse_compliance_units(units, f"{resd.where}.compliance_units")
-        resource = load_resource(robot, str(resd.get("tool")), base_t, units)
+            parse_compliance_units(units, resd.field("compliance_units"))
+        try:
+            resource = load_resource(robot, str(resd.get("tool")), base_t, units)
+        except InputError as exc:  # named by the robot folder's files; say which key of the task led there
+            if exc.field.startswith(source):
+                raise
+            if exc.field == "resource.robot":
+                raise InputError(resd.field("robot"), exc.value, exc.problem) from None
+            key = "tool" if ".tools" in exc.field or exc.field.startswith("tool") else "robot"
+            raise InputError(f"{resd.field(key)}: {exc.field}", exc.value, exc.problem) from None
+        except UnicodeDecodeError as exc:  # resource_files reads the robot folder's files as UTF-8 text
+            raise InputError(resd.field("robot"), resd.get("robot"),
+                             f"a file of this robot folder is not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at "
+                             f"offset {exc.start}); save its resource.json and URDF as UTF-8") from None
         cfg = resd.get("configuration", 2)
         if isinstance(cfg, bool) or not isinstance(cfg, int) or not 0 <= cfg <= 7:
-            raise InputError(f"{resd.where}.configuration", cfg, "must be a KUKA Status 0..7")
+            raise InputError(resd.field("configuration"), cfg, "must be a KUKA Status 0..7")
         return TaskFile(MillingTask(product, process, resource, str(root.get("name", ""))), cfg, source)
     except InputError as exc:
         if exc.field.startswith(source):
             raise
         raise InputError(f"{source}: {exc.field}", exc.value, exc.problem) from None
+
+
+def task_from_text(text: str, source: str = "<task>", base_dir: Path | None = None) -> TaskFile:
+    """A task from ``stiffmill.task/1`` JSON text; errors name ``source``, the line and the field."""
+    try:
+        data = parse_task_json(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{source}:{exc.lineno}", f"line {exc.lineno} column {exc.colno}",
+                         f"is not valid JSON: {exc.msg}") from None
+    except RecursionError:
+        raise InputError(source, None, "is not valid JSON: nested too deeply") from None
+    return task_from_dict(data, source, base_dir)
 
 
 def load_task(path: str | Path) -> TaskFile:
@@ -196,8 +400,7 @@ def load_task(path: str | Path) -> TaskFile:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise InputError(str(p), None, f"cannot be read: {exc.strerror}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(str(p), f"line {exc.lineno} column {exc.colno}", f"is not valid JSON: {exc.msg}") from None
-    return task_from_dict(data, str(p), p.parent)
+    except UnicodeDecodeError as exc:
+        raise InputError(str(p), None, f"is not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "
+                                       f"{exc.start}); JSON files are UTF-8") from None
+    return task_from_text(text, str(p), p.parent)

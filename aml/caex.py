@@ -204,7 +204,6 @@ class CaexDocument:
 
 def read_xml(path: Path, what: str):
     """Parse an XML file with the hardened parser; problems raise :class:`AmlError` naming the file."""
-    from lxml import etree
 
     file = str(path)
     try:
@@ -234,7 +233,14 @@ def parse_bytes(data: bytes, file: str, what: str):
         root = etree.fromstring(data, parser)
     except etree.XMLSyntaxError as exc:
         line = exc.position[0] if getattr(exc, "position", None) else None
-        raise AmlError(Problem(file, line, "", f"is not well-formed XML: {exc.msg}")) from None
+        hint = ""
+        if "encoding" in (exc.msg or "").lower():
+            m = re.match(rb"""\s*<\?xml[^>]*?encoding\s*=\s*["']([^"']+)["']""", data)
+            declared = m.group(1).decode("ascii", "replace") if m else None
+            hint = (f" (the file is not in the encoding its XML declaration names, {declared}; " if declared else
+                    " (the file has no encoding declaration, so it must be UTF-8; ") + \
+                "declare its real encoding, e.g. <?xml version=\"1.0\" encoding=\"ISO-8859-1\"?>, or save it as UTF-8)"
+        raise AmlError(Problem(file, line, "", f"is not well-formed XML: {exc.msg}{hint}")) from None
     if root is None:
         raise AmlError(Problem(file, None, "", "is empty"))
     doctype = root.getroottree().docinfo
@@ -268,6 +274,9 @@ def parse_caex(path: str | Path, data: bytes | None = None) -> CaexDocument:
     if declared and version == "2.15" and declared != "2.15":
         warnings.append(Problem(file, root.sourceline, "CAEXFile",
                                 f"declares SchemaVersion {declared} without the CAEX 3.0 namespace; read as 2.15"))
+    if declared and version == "3.0" and declared != "3.0":
+        warnings.append(Problem(file, root.sourceline, "CAEXFile",
+                                f"declares SchemaVersion {declared} but uses the CAEX 3.0 namespace; read as 3.0"))
 
     def q(name: str) -> str:
         return f"{{{ns}}}{name}" if ns else name
@@ -280,7 +289,7 @@ def parse_caex(path: str | Path, data: bytes | None = None) -> CaexDocument:
         return c.text if c is not None else None
 
     if version == "2.15":
-        for bad in ("AttributeTypeLib", "SourceDocumentInformation"):
+        for bad in ("AttributeTypeLib", "SourceDocumentInformation", "SuperiorStandardVersion"):
             if root.find(q(bad)) is not None:
                 warnings.append(Problem(file, root.find(q(bad)).sourceline, "CAEXFile",
                                         f"declares CAEX 2.15 but uses the CAEX 3.0 element {bad}"))
@@ -349,10 +358,107 @@ def parse_caex(path: str | Path, data: bytes | None = None) -> CaexDocument:
     for e in doc.elements():
         if e.id:
             if e.id in doc.by_id:
-                warnings.append(Problem(file, e.line, e.path, f"ID {e.id} is used twice; links resolve to the first"))
+                first = doc.by_id[e.id]
+                warnings.append(Problem(file, e.line, e.path, f"ID {e.id} is used twice (first by {first.path} at line "
+                                                              f"{first.line}); links resolve to the first"))
             else:
                 doc.by_id[e.id] = e
         for i in e.interfaces:
-            if i.id and i.id not in doc.interfaces_by_id:
+            if not i.id:
+                continue
+            if i.id in doc.interfaces_by_id:
+                first = doc.interfaces_by_id[i.id]
+                warnings.append(Problem(file, i.line, i.path, f"interface ID {i.id} is used twice (first by "
+                                                              f"{first.path} at line {first.line}); links resolve to "
+                                                              "the first"))
+            else:
                 doc.interfaces_by_id[i.id] = i
+    warnings += _class_path_warnings(doc)
+    warnings += _link_warnings(doc)
     return doc
+
+
+# AutomationML's standard libraries: a file may name their classes without carrying the libraries; roles
+# and interface classes are then matched by their last name (``CaexDocument.is_a``)
+STANDARD_LIBRARIES = frozenset({
+    "AutomationMLBaseRoleClassLib", "AutomationMLInterfaceClassLib", "AutomationMLDMIRoleClassLib",
+    "AutomationMLCSRoleClassLib", "AutomationMLExtendedRoleClassLib", "AutomationMLBPRRoleClassLib",
+    "AutomationMLBaseAttributeTypeLib", "AutomationMLLogicHandleRoleClassLib", "AutomationMLSystemUnitClassLib",
+    "AutomationMLBaseRoleClassLib2.2.0", "AutomationMLInterfaceClassLib2.2.0",
+})
+
+
+def _class_path_warnings(doc: CaexDocument) -> list[Problem]:
+    """Class paths (roles, system unit classes, interface classes, base classes) that name no class.
+
+    A path through an ExternalReference alias (``Alias@Lib/Class``) or into an AutomationML standard library
+    the file does not carry is not reported: it lives in another file. A path into a library of this file,
+    or into a library that is neither here nor standard, is -- with the nearest class path if one is close.
+    """
+    import difflib
+
+    libs = {c.lib for c in doc.classes.values()}
+    uses: list[tuple[str, str, str | None, int | None, str]] = []  # (ref, attribute, context, line, path)
+    for e in list(doc.elements()) + list(doc.system_units.values()):
+        for r in e.role_paths:
+            uses.append((r, "role class path", None, e.line, e.path))
+        if e.suc_path:
+            uses.append((e.suc_path, "RefBaseSystemUnitPath", None, e.line, e.path))
+        for i in e.interfaces:
+            if i.class_path:
+                uses.append((i.class_path, "RefBaseClassPath", None, i.line, i.path))
+    for c in doc.classes.values():
+        if c.base:
+            uses.append((c.base, "RefBaseClassPath", c.path, c.line, c.path))
+    seen: dict[str, list] = {}
+    for ref, attr, context, line, path in uses:
+        ref = ref.strip()
+        if ref in seen:
+            seen[ref][0] += 1
+            continue
+        if doc.resolve_class(ref, context) is not None:
+            continue
+        why = None
+        if "@" in ref:
+            alias = ref.split("@", 1)[0]
+            if alias not in doc.aliases:
+                why = f"uses the alias {alias!r}, which no ExternalReference declares"
+        else:
+            lib = ref.split("/", 1)[0]
+            if lib in libs:
+                why = f"names no class of the library {lib!r} in this file"
+            elif "/" in ref and lib not in STANDARD_LIBRARIES:
+                why = f"names the library {lib!r}, which is neither in this file nor an AutomationML standard library"
+            elif "/" not in ref:
+                why = "names no class in this file"
+        if why is None:
+            continue
+        close = difflib.get_close_matches(ref.split("@", 1)[-1], list(doc.classes), n=1, cutoff=0.8)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        seen[ref] = [1, Problem(doc.file, line, path, f"{attr} {ref!r} {why}; matched by its last name only{hint}")]
+    out = []
+    for count, problem in seen.values():
+        if count > 1:
+            problem = Problem(problem.file, problem.line, problem.path, problem.message + f" (used {count} times)")
+        out.append(problem)
+    return out
+
+
+def _link_warnings(doc: CaexDocument) -> list[Problem]:
+    """InternalLink sides that name no interface, and link syntax of the other CAEX version."""
+    out = []
+    other_syntax = None
+    for ln, a, b in doc.links():
+        for side, i in ((ln.side_a, a), (ln.side_b, b)):
+            if i is None:
+                out.append(Problem(doc.file, ln.line, ln.path, f"partner side {side!r} names no interface; the link is "
+                                                               "ignored"))
+            elif other_syntax is None:
+                s = side.strip()
+                if doc.version == "2.15" and s in doc.interfaces_by_id and ":" not in s:
+                    other_syntax = Problem(doc.file, ln.line, ln.path, "declares CAEX 2.15 but links by interface ID "
+                                                                       "(CAEX 3.0 syntax)")
+                elif doc.version == "3.0" and s not in doc.interfaces_by_id:
+                    other_syntax = Problem(doc.file, ln.line, ln.path, "links by ElementID:InterfaceName (CAEX 2.15 "
+                                                                       "syntax) in a CAEX 3.0 file")
+    return out + ([other_syntax] if other_syntax else [])

@@ -5,12 +5,12 @@ from dataclasses import dataclass
 
 from stiffmill.core.errors import InputError
 
-__all__ = ["Problem", "AmlError"]
+__all__ = ["Problem", "AmlError", "Source", "did_you_mean"]
 
 
 @dataclass(frozen=True)
 class Problem:
-    """One thing wrong in an AML file."""
+    """One thing wrong in an AML file (or a file it references)."""
 
     file: str
     line: int | None
@@ -20,6 +20,39 @@ class Problem:
     def __str__(self) -> str:
         where = f"{self.file}:{self.line}" if self.line else self.file
         return f"{where}: {self.path}: {self.message}" if self.path else f"{where}: {self.message}"
+
+
+@dataclass(frozen=True)
+class Source:
+    """Where a value was written, and how: the file, line and element path, the attribute (or Listing-1
+    parameter) name, the value as the user wrote it and its unit. Errors about the value are put there,
+    in the user's terms (``DepthOfCut = 2000 mm: ...``)."""
+
+    file: str
+    line: int | None
+    path: str
+    name: str
+    text: str
+    unit: str | None = None
+
+    @property
+    def shown(self) -> str:
+        return f"{self.text} {self.unit}" if self.unit else self.text
+
+    def problem(self, message: str) -> Problem:
+        return Problem(self.file, self.line, self.path, f"{self.name} = {self.shown}: {message}")
+
+
+def did_you_mean(name: str, known, cutoff: float = 0.7) -> str | None:
+    """The known name closest to ``name`` (difflib), if one is close enough."""
+    import difflib
+
+    close = difflib.get_close_matches(name, list(known), n=1, cutoff=cutoff)
+    if not close:  # a wrong case or a missing letter at the end is still worth a hint
+        lower = {k.lower(): k for k in known}
+        close = difflib.get_close_matches(name.lower(), list(lower), n=1, cutoff=cutoff)
+        close = [lower[c] for c in close]
+    return close[0] if close else None
 
 
 class AmlError(InputError):

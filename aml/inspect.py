@@ -18,7 +18,12 @@ def _role_names(doc: CaexDocument, e) -> str:
 
 def inspect_aml(path: str | Path) -> str:
     """Products, processes, resources, PPR links and external data of a CAEX file, and whether it holds a
-    milling task stiffmill can plan (and if not, why)."""
+    milling task stiffmill can plan (and if not, why).
+
+    The reader's warnings (duplicate IDs, class paths that name no class, a SchemaVersion that does not match
+    the content, unresolved link sides) come first; the importer's (attributes stiffmill does not read, with
+    "did you mean"; unknown Listing-1 parameters) under the milling task.
+    """
     doc = parse_caex(path)
     out = [f"{doc.file}: CAEX {doc.version}, {sum(1 for _ in doc.elements())} internal elements, "
            f"{len(doc.classes)} classes in the file" + (f", external libraries {dict(doc.aliases)}" if doc.aliases else "")]
@@ -55,6 +60,8 @@ def inspect_aml(path: str | Path) -> str:
             out.append(f"milling task: {t.name}: {t.product.n} edges, {t.process.material.name}, "
                        f"F {t.process.force_magnitude_n:.1f} N, robot {t.resource.robot.name}, tool {t.resource.tool.name}, "
                        f"configuration {imp.configuration}")
+            shown = {str(w) for w in doc.warnings}
+            out += [f"  warning: {w}" for w in imp.warnings if w not in shown]
         except AmlError as exc:
             out.append(f"milling task: found, but it cannot be imported: {exc}")
             for p in exc.problems[1:]:

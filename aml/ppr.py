@@ -27,7 +27,19 @@ stiffmill reads (and :mod:`stiffmill.aml.export` writes) this shape, CAEX 2.15 o
 
 Frames (``BaseFrame``, ``FlangeToTCP``, the mass table's frames) are x, y, z and rx, ry, rz with
 R = Rz(rz) Ry(ry) Rx(rx) (URDF roll-pitch-yaw). Every refURI is resolved relative to the AML file and may not
-leave its folder. Problems are collected and raised together, naming file, line and element path.
+leave its folder. Problems are collected and raised together, naming file, line and element path; an error
+about a value is put where the value was written (the Listing-1 file for its parameters) and shows it as
+written, in its unit (``DeepCut = 2000 mm: outside the plausible range 0.001..100 mm ...``); edges are named
+1-based in their sequence (``milling edge 2 of 4``). The plausible ranges are the core's
+(:class:`~stiffmill.core.force.CuttingParameters`, :class:`~stiffmill.core.product.ProductModel`). A tool
+pointing upward (world z > 0.1) needs ``AllowUpwardTool`` = true on the edge or the product.
+
+What does not stop the import is returned as warnings (:attr:`ImportedTask.warnings`, strings
+``file:line: element path: message``): the reader's (duplicate element or interface IDs, class paths that
+name no class, a SchemaVersion that does not match the content, link sides that name no interface),
+attributes of the product, its edges, the process, the robot and its tool that stiffmill does not read
+(with "did you mean 'X'?" for a misspelt known one), unknown Listing-1 parameters and a second milling
+process.
 """
 from __future__ import annotations
 
@@ -38,6 +50,7 @@ from urllib.parse import unquote, urlparse
 import numpy as np
 
 from stiffmill.core.compliance import COEFFICIENT_NAMES, JointCompliance
+from stiffmill.core._checks import RangeError, Shown
 from stiffmill.core.errors import InputError
 from stiffmill.core.force import CuttingParameters, Material, material
 from stiffmill.core.frames import rpy_matrix, transform
@@ -48,9 +61,9 @@ from stiffmill.core.robot import LinkMasses, OpwParameters, Robot, Tool, kinemat
 from stiffmill.core.task import MillingTask
 
 from .caex import MAX_BYTES, Attr, CaexDocument, Element, Interface, parse_caex, read_xml
-from .errors import AmlError, Problem
+from .errors import AmlError, Problem, Source, did_you_mean
 from .process_xml import read_process_xml
-from .units import to_si
+from .units import quantity_of, to_si
 
 __all__ = ["ImportedTask", "import_aml", "milling_tasks", "resolve_ref", "ppr_links"]
 
@@ -65,15 +78,36 @@ PROCESS_ATTRS = {  # AML attribute -> (field, quantity)
 }
 
 
+# attributes read from each kind of element: name -> the names of its child attributes read (None: not checked)
+_VEC = frozenset({"x", "y", "z"})
+_FRAME = _VEC | {"rx", "ry", "rz"}
+EDGE_ATTRS = {"StartPoint": _VEC, "EndPoint": _VEC, "ToolDirection": _VEC, "FeedDirection": _VEC, "Sequence": None,
+              "AllowUpwardTool": None}
+PRODUCT_ATTRS = {"Material": None, "EdgeNormalisation": None, "GeometryUnit": None, "AllowUpwardTool": None}
+PROCESS_KNOWN = {**{k: None for k in PROCESS_ATTRS}, "MillingMode": None, "SpindleDirection": None,
+                 "ForceModel": None, "TeethEngaged": None, "Material": None, "ForceDirection": _VEC,
+                 "CuttingCoefficients": frozenset({"kc1_1", "mc", "RadialRatio", "AxialRatio", "Source"}),
+                 "ProcessFrameConstraints": frozenset(f"{a}_FrameConstraint" for a in "XYZABC")}
+ROBOT_ATTRS = {"BaseFrame": _FRAME, "Configuration": None, "FlangeLink": None,
+               "OPW": frozenset({"a1", "a2", "b", "c1", "c2", "c3", "c4", "Offsets", "Signs"}), "MassTable": None,
+               "JointCompliance": frozenset({"TorqueUnit", "DeflectionUnit"} | {f"A{j}" for j in range(1, 7)}),
+               "Counterbalance": None}
+TOOL_ATTRS = {"FlangeToTCP": _FRAME, "Mass": None, "CenterOfMass": _VEC}
+_TRUE, _FALSE = ("true", "1", "yes"), ("false", "0", "no")
+
+
 @dataclass(frozen=True)
 class ImportedTask:
-    """A task read from AML, with the configuration it asks for and the files it referenced."""
+    """A task read from AML, with the configuration it asks for and the files it referenced.
+
+    ``warnings``: what does not stop the import, one line each, ``file:line: element path: message``.
+    """
 
     task: MillingTask
     configuration: int
     source: str
     files: dict = field(default_factory=dict)
-    warnings: tuple = ()
+    warnings: list = field(default_factory=list)
 
 
 def resolve_ref(doc: CaexDocument, uri: str | None, where: str, line: int | None) -> Path:
@@ -141,19 +175,58 @@ class _Reader:
     def __init__(self, doc: CaexDocument):
         self.doc = doc
         self.problems: list[Problem] = []
+        self.warnings: list[Problem] = []
 
     def fail(self, obj, message: str):
         self.problems.append(Problem(self.doc.file, getattr(obj, "line", None), getattr(obj, "path", ""), message))
+
+    def warn(self, obj, message: str):
+        self.warnings.append(Problem(self.doc.file, getattr(obj, "line", None), getattr(obj, "path", ""), message))
 
     @staticmethod
     def _attrs(owner) -> list[Attr]:
         return owner.attrs if isinstance(owner, (Element, Interface)) else owner.children
 
     def attr(self, owner, name: str, required: bool = True) -> Attr | None:
-        a = next((x for x in self._attrs(owner) if x.name == name), None)
+        attrs = self._attrs(owner)
+        a = next((x for x in attrs if x.name == name), None)
         if a is None and required:
-            self.fail(owner, f"attribute {name!r} is missing")
+            near = did_you_mean(name, [x.name for x in attrs])
+            hint = next((f" (is {x.name!r} at line {x.line} a misspelling of it?)" for x in attrs if x.name == near), "")
+            self.fail(owner, f"attribute {name!r} is missing{hint}")
         return a
+
+    def check_attrs(self, owner, known: dict, what: str):
+        """Warn about attributes of ``owner`` that stiffmill does not read (and their nearest known name)."""
+        for a in self._attrs(owner):
+            if a.name not in known:
+                near = did_you_mean(a.name, known)
+                self.warn(a, f"unknown attribute of the {what}, not read" +
+                          (f"; did you mean {near!r}?" if near else f" (stiffmill reads {', '.join(known)})"))
+            elif known[a.name]:
+                self.check_attrs(a, {k: None for k in sorted(known[a.name])}, f"{what}'s {a.name}")
+
+    def flag(self, owner, name: str) -> bool:
+        """A boolean attribute (true/false, 1/0, yes/no); absent is false."""
+        a = self.attr(owner, name, required=False)
+        if a is None:
+            return False
+        text = (a.text or "").strip().lower()
+        if text in _TRUE or text in _FALSE:
+            return text in _TRUE
+        self.fail(a, f"value {a.text!r} is not a boolean (true or false)")
+        return False
+
+    def source(self, a: Attr | None, unit: str | None = None) -> Source | None:
+        """Where and how the value of ``a`` was written (a vector: its components)."""
+        if a is None:
+            return None
+        if a.children and a.text is None:
+            parts = [(c.text or "").strip() for c in a.children if c.name in ("x", "y", "z")]
+            units = {c.unit for c in a.children if c.unit}
+            unit = a.unit or (units.pop() if len(units) == 1 else unit)
+            return Source(self.doc.file, a.line, a.path, a.name, "(" + ", ".join(parts) + ")", unit or None)
+        return Source(self.doc.file, a.line, a.path, a.name, (a.text or "").strip(), a.unit or unit)
 
     def text(self, owner, name: str, required: bool = True, default: str | None = None) -> str | None:
         a = self.attr(owner, name, required)
@@ -230,17 +303,35 @@ class _Reader:
             return None
         return path
 
-    def core(self, obj, build):
-        """Run a core constructor; its InputError becomes a problem at ``obj``."""
+    def core(self, obj, build, sources: dict | None = None, context: str = ""):
+        """Run a core constructor; its InputError becomes a problem where the value was written.
+
+        ``sources`` maps the last part of a core field name (``depth_of_cut_m``) to the :class:`Source` of the
+        value: the problem is put there, showing the value as written (``DeepCut = 2000 mm: ...``). Otherwise it
+        is put at ``obj`` with the core's message. ``context`` is appended (e.g. which edge).
+        """
         try:
             return build()
         except InputError as exc:
-            self.fail(obj, str(exc))
+            self.problems.append(self.translate(exc, obj, sources or {}, context))
             return None
+
+    def translate(self, exc: InputError, obj, sources: dict, context: str = "") -> Problem:
+        key = exc.field.rsplit(".", 1)[-1]
+        src = sources.get(key)
+        if src is None:
+            return Problem(self.doc.file, getattr(obj, "line", None), getattr(obj, "path", ""), str(exc) + context)
+        detail = getattr(exc, "detail", None) or exc.problem
+        if isinstance(exc, RangeError) and exc.in_unit and src.unit:
+            theirs, ours = quantity_of(src.unit), quantity_of(exc.in_unit.rsplit(" ", 1)[-1])
+            if theirs is None or ours is None or theirs != ours:  # written in another unit than the range's
+                detail = f"that is {exc.in_unit}, {detail}"
+        return src.problem(detail + context)
 
 
 def _product(r: _Reader, e: Element, files: dict):
     doc = r.doc
+    r.check_attrs(e, PRODUCT_ATTRS, "product")
     edges_el = [x for x in e.walk() if x is not e and doc.has_role(x, MILLING_EDGE_ROLE)]
     if not edges_el:
         r.fail(e, f"has no milling edges (InternalElements with the role StiffmillRoleClassLib/{MILLING_EDGE_ROLE})")
@@ -248,21 +339,35 @@ def _product(r: _Reader, e: Element, files: dict):
     seq = [r.number(x, "Sequence", "none", required=False) for x in edges_el]
     if all(s is not None for s in seq):
         if len(set(seq)) != len(seq):
-            r.fail(e, f"milling edges share a Sequence number: {sorted(seq)}")
+            r.fail(e, f"milling edges share a Sequence number: {', '.join(f'{s:g}' for s in sorted(seq))}")
         edges_el = [x for _, x in sorted(zip(seq, edges_el), key=lambda t: t[0])]
-    edges = []
-    for x in edges_el:
+    edges, count = [], len(edges_el)
+    for n, x in enumerate(edges_el, start=1):
+        r.check_attrs(x, EDGE_ATTRS, "milling edge")
         start = r.vector(x, "StartPoint", "length")
         end = r.vector(x, "EndPoint", "length")
         tool = r.vector(x, "ToolDirection", "none")
         feed = r.vector(x, "FeedDirection", "none", required=False)
+        allow = r.flag(x, "AllowUpwardTool")
         if None in (start, end, tool):
             continue
-        edge = r.core(x, lambda: Edge(np.array(start), np.array(end), np.array(tool),
-                                      None if feed is None else np.array(feed), name=x.name))
-        if edge is not None:
-            edges.append(edge)
+        sources = {"start": r.source(x.attr("StartPoint")), "end": r.source(x.attr("EndPoint")),
+                   "tool_dir": r.source(x.attr("ToolDirection")),
+                   "feed_dir": r.source(x.attr("FeedDirection")) or r.source(x.attr("EndPoint"))}
+        sources = {k: v for k, v in sources.items() if v is not None}
+        try:
+            edges.append(Edge(np.array(start), np.array(end), np.array(tool), None if feed is None else np.array(feed),
+                              name=x.name, allow_upward_tool=allow))
+        except InputError as exc:
+            if exc.field.endswith(".length"):  # the edge as a whole
+                why = (f"outside the plausible range {exc.limits} of the {exc.what}" if isinstance(exc, RangeError)
+                       else exc.problem)
+                r.fail(x, f"milling edge {n} of {count} is {exc.value!r} long (StartPoint "
+                          f"{sources['start'].shown} to EndPoint {sources['end'].shown}), {why}")
+            else:
+                r.problems.append(r.translate(exc, x, sources, f" (milling edge {n} of {count})"))
     l_norm = r.number(e, "EdgeNormalisation", "none", required=False, default=100.0)
+    allow_all = r.flag(e, "AllowUpwardTool")
     workpiece = None
     stl = r.data_ref(e, (".stl",), ("stl", "sla"), "geometry (STL)", required=False)
     if stl is not None:
@@ -278,7 +383,21 @@ def _product(r: _Reader, e: Element, files: dict):
     mat = r.text(e, "Material", required=False)
     if len(edges) != len(edges_el) or l_norm is None:
         return None, mat
-    return r.core(e, lambda: ProductModel(tuple(edges), l_norm, workpiece)), mat
+    try:
+        return ProductModel(tuple(edges), l_norm, workpiece, allow_upward_tool=allow_all), mat
+    except InputError as exc:
+        number = getattr(exc, "edge_number", None)
+        if number is not None and exc.field.endswith(".tool_dir"):
+            x, edge = edges_el[number - 1], edges[number - 1]
+            src = r.source(x.attr("ToolDirection"))
+            r.problems.append(src.problem(
+                f"the tool points upward (world z component {edge.tool_dir[2]:.3g} > 0.1, against gravity: a spindle "
+                f"below the part pointing up) on milling edge {number} of {count}; if that is meant, add the attribute "
+                f"AllowUpwardTool = true to this edge or to the product {e.name!r}"))
+        else:
+            r.problems.append(r.translate(exc, e, {"l": r.source(e.attr("EdgeNormalisation"))}
+                                          if e.attr("EdgeNormalisation") is not None else {}))
+        return None, mat
 
 
 def _constraints_from_attrs(r: _Reader, owner, base: dict) -> dict:
@@ -302,27 +421,42 @@ def _constraints_from_attrs(r: _Reader, owner, base: dict) -> dict:
 
 
 def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict):
-    values, constraints = {}, {}
+    r.check_attrs(e, PROCESS_KNOWN, "milling process")
+    values, constraints, sources = {}, {}, {}
     xml = r.data_ref(e, (".xml",), ("xml",), "process description", required=False)
+    unreadable = False  # a broken process description: its problems are reported, not the values it lacks
     if xml is not None:
         files["process"] = xml
         try:
             desc = read_process_xml(xml)
             values.update(desc.parameters)
             constraints.update(desc.constraints)
+            sources.update(desc.sources)
+            r.warnings += desc.warnings
         except AmlError as exc:
             r.problems += exc.problems
+            unreadable = True
     for name, (fld, quantity) in PROCESS_ATTRS.items():
         v = r.number(e, name, quantity, required=False)
         if v is None:
             continue
         if fld in values and not np.isclose(values[fld], v, rtol=1e-9, atol=0):
-            r.fail(e.attr(name), f"= {v:g} (SI) contradicts {values[fld]:g} in the process description {xml}")
+            theirs = sources.get(fld)
+            said = (f"{theirs.name} = {theirs.shown} at {Path(theirs.file).name}:{theirs.line}" if theirs
+                    else f"{values[fld]:g} (SI)")
+            r.problems.append(r.source(e.attr(name)).problem(
+                f"contradicts {said} in the process description {xml}; give the value once, or the same in both"))
         values[fld] = v
+        sources[fld] = r.source(e.attr(name))
+    for name, fld in (("MillingMode", "milling_mode"), ("SpindleDirection", "spindle_direction")):
+        if e.attr(name) is not None:
+            sources[fld] = r.source(e.attr(name))
     for fld in ("spindle_speed_rpm", "feed_rate_m_s", "depth_of_cut_m", "teeth", "tool_diameter_m"):
-        if fld not in values:
+        if fld not in values and not unreadable:
             name = next(k for k, (f, _) in PROCESS_ATTRS.items() if f == fld)
-            r.fail(e, f"attribute {name!r} is missing (and no process description gives it)")
+            near = did_you_mean(name, [a.name for a in e.attrs if a.name not in PROCESS_KNOWN])
+            hint = next((f"; is {a.name!r} at line {a.line} a misspelling of it?" for a in e.attrs if a.name == near), "")
+            r.fail(e, f"attribute {name!r} is missing (and no process description gives it){hint}")
     constraints = _constraints_from_attrs(r, e, constraints)
     mat_name = r.text(e, "Material", required=False) or mat_from_product
     if mat_name is None:
@@ -363,7 +497,7 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict):
                 return None
             fcs[axis] = fc
     frame = r.core(e, lambda: ProcessFrameConstraints(**fcs))
-    cutting = r.core(e, lambda: CuttingParameters(**values))
+    cutting = r.core(e, lambda: CuttingParameters(**values), sources)
     if coeffs is None:
         mat = r.core(e.attr("Material") or e, lambda: material(mat_name))
     else:
@@ -371,7 +505,14 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict):
         mat = r.core(cc, lambda: Material(mat_name or "custom", coeffs[0], coeffs[1], coeffs[2], source, coeffs[3]))
     if None in (frame, cutting, mat):
         return None
-    return r.core(e, lambda: ProcessModel(cutting, mat, frame, tuple(force_dir), teeth_engaged, force_model))
+    # the core's message, put at the attribute that gave the value
+    where = {"force_model": e.attr("ForceModel"), "teeth_engaged": e.attr("TeethEngaged"),
+             "force_direction": e.attr("ForceDirection")}
+    try:
+        return ProcessModel(cutting, mat, frame, tuple(force_dir), teeth_engaged, force_model)
+    except InputError as exc:
+        r.fail(where.get(exc.field.rsplit(".", 1)[-1]) or e, str(exc))
+        return None
 
 
 def _resource(r: _Reader, e: Element, files: dict):
@@ -380,16 +521,23 @@ def _resource(r: _Reader, e: Element, files: dict):
     if robot_el is None:
         r.fail(e, "has no robot: an element with a URDF ExternalDataReference (.urdf)")
         return None, None
+    r.check_attrs(robot_el, ROBOT_ATTRS, "robot")
     urdf_path = r.data_ref(robot_el, (".urdf",), ("urdf",), "kinematics (URDF)")
     kin = None
     if urdf_path is not None:
         files["urdf"] = urdf_path
         flange = r.text(robot_el, "FlangeLink", required=False, default="tool0")
         try:
-            read_xml(urdf_path, "URDF files")  # the same hardened parse first: no DTD, no entities
-            kin = r.core(robot_el, lambda: kinematics_from_urdf(urdf_path.read_text(encoding="utf-8"), flange))
+            kin = _kinematics(urdf_path, flange)
         except AmlError as exc:
             r.problems += exc.problems
+        except InputError as exc:
+            at = robot_el.attr("FlangeLink") if "for the flange" in exc.problem else None
+            if at is not None:
+                r.fail(at, f"{exc.problem.replace('has no link', f'{urdf_path.name} has no link')}")
+            else:
+                said = exc.problem if isinstance(exc.value, Shown) else f"{exc.value!r} {exc.problem}"
+                r.problems.append(Problem(str(urdf_path), None, "", said if exc.field == str(urdf_path) else str(exc)))
     opw_a = r.attr(robot_el, "OPW")
     opw = None
     if opw_a is not None:
@@ -433,11 +581,14 @@ def _resource(r: _Reader, e: Element, files: dict):
     if tool_el is None:
         r.fail(robot_el, "has no tool: a child element with the role Tool and a FlangeToTCP frame")
     else:
+        r.check_attrs(tool_el, TOOL_ATTRS, "tool")
         t = r.frame(tool_el, "FlangeToTCP")
         mass = r.number(tool_el, "Mass", "mass")
         com = r.vector(tool_el, "CenterOfMass", "length")
         if t is not None and mass is not None and com is not None:
-            tool = r.core(tool_el, lambda: Tool(tool_el.name, t, mass, np.array(com)))
+            where = {"flange_to_tcp": r.source(tool_el.attr("FlangeToTCP")), "mass_kg": r.source(tool_el.attr("Mass")),
+                     "com_m": r.source(tool_el.attr("CenterOfMass"))}
+            tool = r.core(tool_el, lambda: Tool(tool_el.name, t, mass, np.array(com)), where)
     base = r.frame(robot_el, "BaseFrame", required=False) if robot_el.attr("BaseFrame") else np.eye(4)
     cfg = r.number(robot_el, "Configuration", "none", required=False, default=2.0)
     if cfg is not None and (cfg != int(cfg) or not 0 <= cfg <= 7):
@@ -461,6 +612,16 @@ def _resource(r: _Reader, e: Element, files: dict):
     return r.core(robot_el, lambda: Resource(robot, tool, comp, base, counterbalance=counterbalance)), int(cfg)
 
 
+def _kinematics(path: Path, flange: str):
+    """The chain of a URDF file: parsed with the hardened parser (no DTD, no entities; any encoding its XML
+    declaration names), then given to Pinocchio as text."""
+    from lxml import etree
+
+    root = read_xml(path, "URDF files")
+    text = etree.tostring(root.getroottree(), encoding="unicode")
+    return kinematics_from_urdf(text, flange, source=str(path))
+
+
 def _is_robot(doc: CaexDocument, e: Element) -> bool:
     return any(_is_data_ref(doc, i, (".urdf",), ("urdf",)) for i in e.interfaces)
 
@@ -477,8 +638,7 @@ def import_aml(path: str | Path, data: bytes | None = None) -> ImportedTask:
     process_el, product_el, resource_el = found[0]
     r = _Reader(doc)
     if len(found) > 1:
-        doc.warnings.append(Problem(doc.file, process_el.line, process_el.path,
-                                    f"{len(found)} milling processes; importing the first"))
+        r.warn(process_el, f"{len(found)} milling processes; importing the first")
     if product_el is None:
         r.fail(process_el, "is not linked (PPRConnector) to a product")
     if resource_el is None:
@@ -494,4 +654,4 @@ def import_aml(path: str | Path, data: bytes | None = None) -> ImportedTask:
     parent = process_el.parent
     name = parent.description if parent is not None and parent.description else f"{product_el.name}: {process_el.name}"
     task = MillingTask(product, process, resource, name)
-    return ImportedTask(task, cfg, doc.file, files, tuple(doc.warnings))
+    return ImportedTask(task, cfg, doc.file, files, [str(w) for w in doc.warnings + r.warnings])

@@ -5,11 +5,12 @@ units: the listing prints "mm/min" on DeepCut and NrToolTeeth).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from .caex import read_xml
-from .errors import AmlError, Problem
+from .errors import AmlError, Problem, Source, did_you_mean
 from .units import to_si
 
 __all__ = ["ProcessDescription", "read_process_xml", "write_process_xml", "PARAMETERS"]
@@ -28,13 +29,20 @@ AXES = {"X": "x", "Y": "y", "Z": "z", "A": "A", "B": "B", "C": "C"}
 
 @dataclass(frozen=True)
 class ProcessDescription:
-    """Values of a Listing-1 file: parameters (SI) and frame constraints (axis -> kind, value, min, max in SI)."""
+    """Values of a Listing-1 file: parameters (SI) and frame constraints (axis -> kind, value, min, max in SI).
+
+    ``sources`` maps each parameter's field to where and how it was written (:class:`~.errors.Source`: this
+    file, its line, the value and unit as given), so that an error about the value names them;
+    ``warnings`` lists parameters stiffmill does not read (with the nearest known name).
+    """
 
     name: str
     kind: str
     parameters: dict
     constraints: dict
     file: str
+    sources: dict = field(default_factory=dict)
+    warnings: tuple = ()
 
 
 def read_process_xml(path: Path) -> ProcessDescription:
@@ -44,24 +52,45 @@ def read_process_xml(path: Path) -> ProcessDescription:
     problems: list[Problem] = []
     if root.tag != "Process":
         raise AmlError(Problem(file, root.sourceline, "", f"root element is {root.tag!r}, expected Process (seed Listing 1)"))
-    params = {}
+    params, sources, warnings = {}, {}, []
     for p in root.iter("Parameter"):
         name = p.get("name", "")
         where = f"Process/Parameter {name!r}"
         if name not in PARAMETERS:
+            close = did_you_mean(name, PARAMETERS)
+            warnings.append(Problem(file, p.sourceline, where, "unknown parameter, not read"
+                                    + (f"; did you mean {close!r}?" if close else
+                                       f" (stiffmill reads {', '.join(PARAMETERS)})")))
             continue
-        field, quantity = PARAMETERS[name]
+        fld, quantity = PARAMETERS[name]
         raw = p.get("default", p.get("value"))
         try:
             value = float(raw)
         except (TypeError, ValueError):
             problems.append(Problem(file, p.sourceline, where, f"default = {raw!r} is not a number"))
             continue
+        if not math.isfinite(value):
+            problems.append(Problem(file, p.sourceline, where, f"default = {raw!r} is not finite"))
+            continue
+        unit = (p.get("unit") or "").strip() or None
+        sources[fld] = Source(file, p.sourceline, where, name, raw.strip(), None if quantity == "count" else unit)
+        bounds = []
+        for key in ("min", "max"):
+            try:
+                bounds.append(None if p.get(key) is None else float(p.get(key)))
+            except ValueError:
+                problems.append(Problem(file, p.sourceline, where, f"{key} = {p.get(key)!r} is not a number"))
+                bounds.append(None)
+        lo, hi = bounds
+        if lo is not None and value < lo:
+            problems.append(sources[fld].problem(f"is below the file's own min = {p.get('min')}"))
+        if hi is not None and value > hi:
+            problems.append(sources[fld].problem(f"is above the file's own max = {p.get('max')}"))
         if quantity == "count":
-            params[field] = value  # a count: its unit (the listing prints one) means nothing
+            params[fld] = value  # a count: its unit (the listing prints one) means nothing
             continue
         try:
-            params[field] = to_si(value, p.get("unit"), quantity)
+            params[fld] = to_si(value, p.get("unit"), quantity)
         except ValueError as exc:
             problems.append(Problem(file, p.sourceline, where, str(exc)))
     constraints = {}
@@ -82,7 +111,8 @@ def read_process_xml(path: Path) -> ProcessDescription:
         constraints[axis] = (g.get("type", "Fixed"), conv["value"] or 0.0, conv["min"], conv["max"], g.sourceline)
     if problems:
         raise AmlError(problems)
-    return ProcessDescription(root.get("name", ""), root.get("type", ""), params, constraints, file)
+    return ProcessDescription(root.get("name", ""), root.get("type", ""), params, constraints, file, sources,
+                              tuple(warnings))
 
 
 def write_process_xml(name: str, parameters: dict, constraints: dict) -> bytes:

@@ -47,7 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import finite_scalar, unit_vector
+from ._checks import RangeError, finite_scalar, fmt_number, in_range, plain, unit_vector
 from .errors import InputError
 
 __all__ = [
@@ -56,6 +56,15 @@ __all__ = [
     "specific_cutting_force_n_m2", "process_force_n", "mean_teeth_engaged", "force_direction",
     "engagement_angles_rad", "mean_cutting_force_n", "MILLING_MODES", "SPINDLE_DIRECTIONS",
 ]
+
+# plausible ranges of the cutting parameters, in the units a CAM user reads (see CuttingParameters)
+SPINDLE_SPEED_RPM = (1.0, 100_000.0)
+FEED_RATE_MM_S = (0.01, 2000.0)
+DEPTH_OF_CUT_MM = (0.001, 100.0)
+TOOL_DIAMETER_MM = (0.1, 200.0)
+TEETH = (1, 100)
+WIDTH_OF_CUT_MIN_MM = 0.001
+FEED_PER_TOOTH_MM = (1e-5, 10.0)
 
 MILLING_MODES = ("up", "down")
 SPINDLE_DIRECTIONS = ("cw", "ccw")
@@ -186,6 +195,19 @@ class CuttingParameters:
     for a full slot); ``spindle_direction`` is ``"cw"`` (M03) or ``"ccw"`` (M04), seen from the spindle
     looking at the tool tip. The aliases ``"conventional"``/``"climb"`` and ``"M03"``/``"M04"`` are
     accepted and stored as the canonical values.
+
+    Plausible ranges (checked here, so every way in -- AML, JSON task, service, Python -- gets them; a
+    value outside raises :class:`~._checks.RangeError` naming the field, the value and the range):
+
+    ==================  ===========================  ==============================================
+    spindle speed n     1 .. 100,000 rpm             HSC spindles reach 60,000-100,000 rpm
+    feed rate V_f       0.01 .. 2000 mm/s            0.6 mm/min .. 120 m/min (SI: 1e-5 .. 2 m/s)
+    depth of cut a_p    0.001 .. 100 mm              (SI: 1e-6 .. 0.1 m)
+    tool diameter d     0.1 .. 200 mm                micro end mills .. large face mills
+    teeth z             1 .. 100                     a whole number
+    width of cut a_e    0.001 mm .. d                a_e <= d; a_e = d is a full slot
+    feed per tooth f_z  0.00001 .. 10 mm             f_z = V_f / (n z); keeps the chip model finite
+    ==================  ===========================  ==============================================
     """
 
     spindle_speed_rpm: float
@@ -199,19 +221,37 @@ class CuttingParameters:
 
     def __post_init__(self):
         f = "process.cutting"
-        finite_scalar(f"{f}.spindle_speed_rpm", self.spindle_speed_rpm, positive=True)
-        finite_scalar(f"{f}.feed_rate_m_s", self.feed_rate_m_s, positive=True)
-        finite_scalar(f"{f}.depth_of_cut_m", self.depth_of_cut_m, positive=True)
-        d = finite_scalar(f"{f}.tool_diameter_m", self.tool_diameter_m, positive=True)
-        if isinstance(self.teeth, bool) or not float(self.teeth).is_integer() or self.teeth < 1:
-            raise InputError(f"{f}.teeth", self.teeth, "must be a whole number >= 1")
+        lo, hi = SPINDLE_SPEED_RPM
+        n = in_range(f"{f}.spindle_speed_rpm", self.spindle_speed_rpm, lo, hi, "spindle speed", unit="rpm")
+        lo, hi = FEED_RATE_MM_S
+        vf = in_range(f"{f}.feed_rate_m_s", self.feed_rate_m_s, lo, hi, "feed rate", unit="mm/s", scale=1e3)
+        lo, hi = DEPTH_OF_CUT_MM
+        in_range(f"{f}.depth_of_cut_m", self.depth_of_cut_m, lo, hi, "depth of cut a_p", unit="mm", scale=1e3)
+        lo, hi = TOOL_DIAMETER_MM
+        d = in_range(f"{f}.tool_diameter_m", self.tool_diameter_m, lo, hi, "tool diameter", unit="mm", scale=1e3)
+        if (isinstance(self.teeth, bool) or not isinstance(self.teeth, (int, float, np.integer, np.floating))
+                or not np.isfinite(self.teeth) or not float(self.teeth).is_integer() or self.teeth < 1):
+            raise InputError(f"{f}.teeth", plain(self.teeth), "must be a whole number >= 1")
+        lo, hi = TEETH
+        in_range(f"{f}.teeth", plain(self.teeth), lo, hi, "number of teeth")
         object.__setattr__(self, "teeth", int(self.teeth))
         if self.width_of_cut_m is None:
             object.__setattr__(self, "width_of_cut_m", d)
         else:
-            ae = finite_scalar(f"{f}.width_of_cut_m", self.width_of_cut_m, positive=True)
+            ae = in_range(f"{f}.width_of_cut_m", self.width_of_cut_m, WIDTH_OF_CUT_MIN_MM, TOOL_DIAMETER_MM[1],
+                          "width of cut a_e", unit="mm", scale=1e3)
             if ae > d * (1 + 1e-12):
-                raise InputError(f"{f}.width_of_cut_m", ae, f"exceeds the tool diameter {d} m")
+                raise InputError(f"{f}.width_of_cut_m", plain(self.width_of_cut_m),
+                                 f"a_e = {fmt_number(ae * 1e3)} mm is wider than the tool diameter d = "
+                                 f"{fmt_number(d * 1e3)} mm (a_e <= d; a_e = d is a full slot)")
+        fz_mm = vf / (n / 60.0 * int(self.teeth)) * 1e3
+        lo, hi = FEED_PER_TOOTH_MM
+        if not lo <= fz_mm <= hi:
+            raise RangeError(f"{f}.feed_rate_m_s", plain(self.feed_rate_m_s), "feed per tooth f_z = V_f / (n z)",
+                             f"{fmt_number(lo)}..{fmt_number(hi)} mm",
+                             hint="check the feed rate, spindle speed and number of teeth together",
+                             context=f"gives f_z = {fmt_number(fz_mm)} mm per tooth at {fmt_number(vf * 1e3)} mm/s, "
+                                     f"{fmt_number(n)} rpm and {int(self.teeth)} teeth")
         mode = _MODE_ALIASES.get(self.milling_mode.strip().lower()) if isinstance(self.milling_mode, str) else None
         if mode is None:
             raise InputError(f"{f}.milling_mode", self.milling_mode,
@@ -234,15 +274,20 @@ def cutting_speed_m_s(p: CuttingParameters) -> float:
     return np.pi * p.tool_diameter_m * p.spindle_speed_rpm / 60.0
 
 
+def width_of_cut_m(p: CuttingParameters) -> float:
+    """a_e (m): the given width, or the tool diameter (a full slot) where none is given."""
+    return p.tool_diameter_m if p.width_of_cut_m is None else float(p.width_of_cut_m)
+
+
 def entry_angle_rad(p: CuttingParameters) -> float:
     """Engagement angle dphi from cos(dphi) = 1 - 2 a_e / d (rad)."""
-    return float(np.arccos(np.clip(1.0 - 2.0 * p.width_of_cut_m / p.tool_diameter_m, -1.0, 1.0)))
+    return float(np.arccos(np.clip(1.0 - 2.0 * width_of_cut_m(p) / p.tool_diameter_m, -1.0, 1.0)))
 
 
 def mean_chip_thickness_m(p: CuttingParameters) -> float:
     """h_m = (360 deg / (pi dphi_deg)) (a_e / d) f_z in m."""
     dphi_deg = np.degrees(entry_angle_rad(p))
-    return 360.0 / (np.pi * dphi_deg) * (p.width_of_cut_m / p.tool_diameter_m) * feed_per_tooth_m(p)
+    return 360.0 / (np.pi * dphi_deg) * (width_of_cut_m(p) / p.tool_diameter_m) * feed_per_tooth_m(p)
 
 
 def specific_cutting_force_n_m2(m: Material, h_m_m: float) -> float:

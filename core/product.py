@@ -19,11 +19,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import finite_array, finite_scalar, unit_vector
+from ._checks import RangeError, Shown, finite_array, finite_scalar, fmt_number, fmt_vector, plain, unit_vector
 from .errors import InputError
 from .frames import frame_from_axes
 
-__all__ = ["Edge", "ProductModel", "Workpiece"]
+__all__ = ["Edge", "ProductModel", "Workpiece", "edge_label"]
+
+
+def edge_label(index: int, count: int, name: str = "") -> str:
+    """How messages name edge ``index`` (0-based) of ``count``: 1-based, with its name (``edge 2 of 4 'B-C'``)."""
+    return f"edge {index + 1} of {count}" + (f" {name!r}" if name and name != str(index + 1) else "")
 
 
 @dataclass(frozen=True)
@@ -38,7 +43,8 @@ class Workpiece:
         v = finite_array(f"workpiece {self.name!r}.vertices", self.vertices, (3,), "(n, 3)")
         t = np.asarray(self.triangles)
         if v.ndim != 2 or t.ndim != 2 or t.shape[1:] != (3,) or not np.issubdtype(t.dtype, np.integer):
-            raise InputError(f"workpiece {self.name!r}", (v.shape, t.shape), "needs vertices (n, 3) and integer triangles (m, 3)")
+            raise InputError(f"workpiece {self.name!r}", Shown(f"vertices {v.shape}, triangles {t.shape}"),
+                             "needs vertices (n, 3) and integer triangles (m, 3)")
         if t.size and (t.min() < 0 or t.max() >= len(v)):
             raise InputError(f"workpiece {self.name!r}.triangles", int(t.max()), f"indexes beyond the {len(v)} vertices")
         object.__setattr__(self, "vertices", v)
@@ -50,6 +56,13 @@ class Workpiece:
         return np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
 
 
+# plausible ranges of the product (see Edge and ProductModel)
+EDGE_LENGTH_MM = (0.01, 20_000.0)
+POINT_LIMIT_M = 1000.0
+L_RANGE = (0.1, 10_000.0)
+UPWARD_TOOL_Z = 0.1
+
+
 @dataclass(frozen=True)
 class Edge:
     """One straight milling edge, in world coordinates (m).
@@ -57,11 +70,17 @@ class Edge:
     Parameters
     ----------
     start, end : (3,) float
-        Start and end point V_S, V_E of the edge (m).
+        Start and end point V_S, V_E of the edge (m), each within 1 km of the world origin.
     tool_dir : (3,) float
         Direction in which the milling tool points (z of the product frame).
     feed_dir : (3,) float, optional
         Machining direction (x of the product frame); defaults to ``end - start``.
+    name : str
+        The user's name of the edge, used in messages.
+    allow_upward_tool : bool
+        Accept a tool pointing upward on this edge (see :class:`ProductModel`).
+
+    Plausible ranges: the edge is 0.01 mm .. 20 m long (a :class:`~._checks.RangeError` otherwise).
     """
 
     start: np.ndarray
@@ -69,25 +88,40 @@ class Edge:
     tool_dir: np.ndarray
     feed_dir: np.ndarray | None = None
     name: str = ""
+    allow_upward_tool: bool = False
 
     def __post_init__(self):
         label = f"edge {self.name!r}" if self.name else "edge"
         start = finite_array(f"{label}.start", self.start, (3,), "(3,)")
         end = finite_array(f"{label}.end", self.end, (3,), "(3,)")
         if start.shape != (3,) or end.shape != (3,):
-            raise InputError(f"{label}.start/end", (self.start, self.end), "must be 3-vectors")
+            raise InputError(f"{label}.start/end", (Shown(fmt_vector(start)), Shown(fmt_vector(end))),
+                             "must be 3-vectors")
+        for which, p in (("start", start), ("end", end)):
+            if float(np.max(np.abs(p))) > POINT_LIMIT_M:
+                raise InputError(f"{label}.{which}", Shown(fmt_vector(p, "m")),
+                                 f"lies more than {fmt_number(POINT_LIMIT_M)} m from the world origin; "
+                                 "the world frame of a milling cell is a few metres across")
         length = float(np.linalg.norm(end - start))
         if length < 1e-9:
-            raise InputError(f"{label}.end", self.end, "edge has zero length (end equals start)")
+            raise InputError(f"{label}.end", Shown(fmt_vector(end, "m")), "edge has zero length (end equals start)")
+        lo, hi = EDGE_LENGTH_MM
+        if not lo <= length * 1e3 <= hi:
+            raise RangeError(f"{label}.length", Shown(f"{fmt_number(length * 1e3)} mm"), "length of an edge",
+                             f"{fmt_number(lo)} mm..{fmt_number(hi / 1e3)} m",
+                             context=f"from {fmt_vector(start * 1e3)} to {fmt_vector(end * 1e3)} mm")
         z = unit_vector(f"{label}.tool_dir", self.tool_dir)
         x = unit_vector(f"{label}.feed_dir", end - start if self.feed_dir is None else self.feed_dir)
         if abs(float(x @ z)) > 1.0 - 1e-9:
-            raise InputError(f"{label}.tool_dir", self.tool_dir,
-                             f"is parallel to the feed direction {x.tolist()}; the product frame is undefined")
+            raise InputError(f"{label}.tool_dir", Shown(fmt_vector(self.tool_dir)),
+                             f"is parallel to the feed direction {fmt_vector(x)}; the product frame is undefined")
+        if not isinstance(self.allow_upward_tool, (bool, np.bool_)):
+            raise InputError(f"{label}.allow_upward_tool", plain(self.allow_upward_tool), "must be True or False")
         object.__setattr__(self, "start", start)
         object.__setattr__(self, "end", end)
         object.__setattr__(self, "tool_dir", z)
         object.__setattr__(self, "feed_dir", x)
+        object.__setattr__(self, "allow_upward_tool", bool(self.allow_upward_tool))
 
     @property
     def length(self) -> float:
@@ -102,11 +136,19 @@ class Edge:
 
 @dataclass(frozen=True)
 class ProductModel:
-    """The user's sequence of milling edges with the normalisation constant ``l`` (seed Section 4.1)."""
+    """The user's sequence of milling edges with the normalisation constant ``l`` (seed Section 4.1).
+
+    ``l`` (the paper's normalisation, k per edge) is 0.1 .. 10,000: the cost grid has n l / k_step + 1
+    k values. A tool pointing upward -- ``tool_dir`` with a world z component above 0.1, i.e. against
+    gravity, a spindle below the part pointing up -- is refused unless ``allow_upward_tool`` is set on
+    the product or on that edge: with the world z up it is almost always a flipped tool axis.
+    Errors about one edge name it 1-based (``edge 2 of 4 'B-C'``) and carry ``edge_number`` (1-based).
+    """
 
     edges: tuple[Edge, ...]
     l: float = 100.0
     workpiece: Workpiece | None = None
+    allow_upward_tool: bool = False
     _starts: np.ndarray = field(init=False, repr=False, compare=False)
     _deltas: np.ndarray = field(init=False, repr=False, compare=False)
     _rotations: np.ndarray = field(init=False, repr=False, compare=False)
@@ -114,13 +156,28 @@ class ProductModel:
     def __post_init__(self):
         edges = tuple(self.edges)
         if not edges:
-            raise InputError("product.edges", self.edges, "at least one milling edge is needed")
+            raise InputError("product.edges", Shown("()"), "at least one milling edge is needed")
         for i, e in enumerate(edges):
             if not isinstance(e, Edge):
-                raise InputError(f"product.edges[{i}]", e, "must be an Edge")
+                raise InputError(f"product.edges[{i}]", plain(e), "must be an Edge")
+        lo, hi = L_RANGE
         l_norm = finite_scalar("product.l", self.l, positive=True)
+        if not lo <= l_norm <= hi:
+            raise RangeError("product.l", plain(self.l), "edge normalisation l (k per edge)",
+                             f"{fmt_number(lo)}..{fmt_number(hi)}")
+        if not isinstance(self.allow_upward_tool, (bool, np.bool_)):
+            raise InputError("product.allow_upward_tool", plain(self.allow_upward_tool), "must be True or False")
+        for i, e in enumerate(edges):
+            if e.tool_dir[2] > UPWARD_TOOL_Z and not (self.allow_upward_tool or e.allow_upward_tool):
+                exc = InputError(f"{edge_label(i, len(edges), e.name)}.tool_dir", Shown(fmt_vector(e.tool_dir)),
+                                 f"the tool points upward (world z component {e.tool_dir[2]:.3g} > {UPWARD_TOOL_Z:g}, "
+                                 "against gravity: a spindle below the part pointing up); if that is meant, set "
+                                 "allow_upward_tool on the edge or the product")
+                exc.edge_number = i + 1
+                raise exc
         object.__setattr__(self, "edges", edges)
         object.__setattr__(self, "l", l_norm)
+        object.__setattr__(self, "allow_upward_tool", bool(self.allow_upward_tool))
         object.__setattr__(self, "_starts", np.stack([e.start for e in edges]))
         object.__setattr__(self, "_deltas", np.stack([e.end - e.start for e in edges]))
         object.__setattr__(self, "_rotations", np.stack([e.rotation for e in edges]))

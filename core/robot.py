@@ -13,12 +13,20 @@ direction the tool points (the tool axis, out of the spindle).
 """
 from __future__ import annotations
 
+import codecs
+import logging
+import os
+import re
+import sys
+import tempfile
+import threading
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import _kernel
-from ._checks import finite_array, finite_scalar
+from ._checks import RangeError, Shown, finite_array, finite_scalar, fmt_number, plain
 from .errors import InputError, ShapeError
 from .frames import invert
 
@@ -28,6 +36,9 @@ __all__ = [
 ]
 
 N_JOINTS = 6
+TOOL_REACH_M = 5.0
+TOOL_MASS_KG = 2000.0
+_log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -67,7 +78,7 @@ class Kinematics:
             object.__setattr__(self, name, arr)
         if np.any(self.lower >= self.upper):
             i = int(np.argmax(self.lower >= self.upper))
-            raise InputError(f"robot.joint_limits[{self.joint_names[i]}]", (self.lower[i], self.upper[i]),
+            raise InputError(f"robot.joint_limits[{self.joint_names[i]}]", plain((self.lower[i], self.upper[i])),
                              "lower limit must be below the upper limit")
         norms = np.linalg.norm(self.axes, axis=1)
         object.__setattr__(self, "axes", self.axes / norms[:, None])
@@ -156,6 +167,8 @@ class Tool:
     ``flange_to_tcp`` (4, 4) places the TCP in the flange frame (its z is the tool axis); the mount is
     data: a spindle across the A6 axis has the TCP z perpendicular to the flange z. ``com_m`` (3,) is the
     end-effector's centre of mass in the flange frame (as KUKA load data are given).
+
+    Plausible ranges: the TCP and the centre of mass within 5 m of the flange, a mass of 0 .. 2000 kg.
     """
 
     name: str
@@ -170,10 +183,19 @@ class Tool:
         r = t[:3, :3]
         if not np.allclose(r @ r.T, np.eye(3), atol=1e-9) or np.linalg.det(r) < 0 or not np.allclose(t[3], [0, 0, 0, 1]):
             raise InputError("tool.flange_to_tcp", t.tolist(), "is not a rigid transform (rotation must be orthonormal, right-handed)")
-        finite_scalar("tool.mass_kg", self.mass_kg, nonnegative=True)
+        reach = float(np.linalg.norm(t[:3, 3]))
+        if reach > TOOL_REACH_M:
+            raise RangeError("tool.flange_to_tcp", Shown(f"{fmt_number(reach * 1e3)} mm from the flange"),
+                             "TCP offset from the flange", f"0..{fmt_number(TOOL_REACH_M * 1e3)} mm")
+        mass = finite_scalar("tool.mass_kg", self.mass_kg, nonnegative=True)
+        if mass > TOOL_MASS_KG:
+            raise RangeError("tool.mass_kg", plain(self.mass_kg), "tool mass", f"0..{fmt_number(TOOL_MASS_KG)} kg")
         c = finite_array("tool.com_m", self.com_m)
         if c.shape != (3,):
             raise ShapeError("tool.com_m", "(3,)", c.shape)
+        if float(np.linalg.norm(c)) > TOOL_REACH_M:
+            raise RangeError("tool.com_m", Shown(f"{fmt_number(float(np.linalg.norm(c)) * 1e3)} mm from the flange"),
+                             "tool's centre of mass offset from the flange", f"0..{fmt_number(TOOL_REACH_M * 1e3)} mm")
         object.__setattr__(self, "flange_to_tcp", t)
         object.__setattr__(self, "mass_kg", float(self.mass_kg))
         object.__setattr__(self, "com_m", c)
@@ -210,41 +232,134 @@ class Robot:
                              f"the OPW parameters and the URDF chain describe different robots (pose mismatch {err:.3g})")
 
 
-def kinematics_from_urdf(urdf_xml: str, flange_frame: str = "tool0") -> Kinematics:
-    """Read a 6-revolute-joint chain from URDF text with Pinocchio.
+_XML_DECL = re.compile(rb"""^\s*<\?xml[^>]*?encoding\s*=\s*["']([A-Za-z0-9._:-]+)["'][^>]*\?>""")
+_BOMS = ((b"\xef\xbb\xbf", "utf-8"), (b"\xff\xfe", "utf-16"), (b"\xfe\xff", "utf-16"))
+_PIN_LOCK = threading.Lock()
+
+
+def _urdf_text(urdf: str | bytes, where: str) -> str:
+    """URDF text as str: bytes are decoded by their BOM or XML declaration (default UTF-8)."""
+    if isinstance(urdf, str):
+        text = urdf
+    elif isinstance(urdf, (bytes, bytearray, memoryview)):
+        data = bytes(urdf)
+        bom = next(((b, enc) for b, enc in _BOMS if data.startswith(b)), None)
+        m = _XML_DECL.match(data) if bom is None else None
+        encoding = bom[1] if bom else (m.group(1).decode("ascii") if m else "utf-8")
+        try:
+            codecs.lookup(encoding)
+        except LookupError:
+            raise InputError(where, Shown(f"encoding={encoding!r}"),
+                             "the XML declaration names an encoding Python does not know; save the file as "
+                             "UTF-8") from None
+        try:
+            text = data.decode(encoding)
+        except UnicodeDecodeError as exc:
+            line = data[:exc.start].count(b"\n") + 1
+            declared = "declared" if m or bom else "assumed (no encoding declaration)"
+            raise InputError(where, Shown(f"<{len(data)} bytes>"),
+                             f"byte 0x{data[exc.start]:02x} at line {line} is not valid {encoding} (the {declared} "
+                             "encoding); declare the file's real encoding in its XML declaration or save it as "
+                             "UTF-8") from None
+        text = text.lstrip("\ufeff")
+    else:
+        raise InputError(where, Shown(type(urdf).__name__), "must be URDF text (str) or the bytes of a URDF file")
+    # the text is decoded now: an encoding declaration no longer applies (and urdfdom would only guess from it)
+    text = re.sub(r"^\s*<\?xml[^>]*\?>", "", text, count=1)
+    head = re.split(r"<[A-Za-z_]", text, maxsplit=1)[0]
+    if re.search(r"<!DOCTYPE", head, re.IGNORECASE):
+        raise InputError(where, Shown("<!DOCTYPE ...>"), "has a document type declaration (DTD); entities and DTDs "
+                                                         "are not accepted in URDF files")
+    return text
+
+
+@contextmanager
+def _captured_stderr():
+    """Capture what C/C++ code writes to file descriptor 2 (urdfdom's console_bridge messages).
+
+    Yields a list that holds the captured text once the block ends. Process-wide (fd 2 is), so it is
+    serialised with a lock; Python's own ``sys.stderr`` is flushed before and after.
+    """
+    out: list[str] = []
+    with _PIN_LOCK:
+        try:
+            sys.stderr.flush()
+        except (AttributeError, ValueError, OSError):
+            pass
+        try:
+            saved = os.dup(2)
+        except OSError:  # no fd 2 (a daemon without stderr): nothing reaches a terminal anyway
+            yield out
+            return
+        with tempfile.TemporaryFile() as tmp:
+            os.dup2(tmp.fileno(), 2)
+            try:
+                yield out
+            finally:
+                os.dup2(saved, 2)
+                os.close(saved)
+                tmp.seek(0)
+                out.append(tmp.read().decode("utf-8", errors="replace"))
+
+
+def _urdfdom_messages(text: str) -> str:
+    """urdfdom's console_bridge lines ("Error:   ...", "at line N in .../model.cpp") as one short line."""
+    msgs = [ln.strip() for ln in text.splitlines() if ln.strip() and not ln.strip().startswith("at line ")]
+    msgs = [re.sub(r"^(Error|Warning|Info|Debug):\s*", "", m) for m in msgs]
+    return "; ".join(dict.fromkeys(m for m in msgs if m))
+
+
+def kinematics_from_urdf(urdf_xml: str | bytes, flange_frame: str = "tool0", source: str | None = None) -> Kinematics:
+    """Read a 6-revolute-joint chain from a URDF with Pinocchio.
 
     Parameters
     ----------
-    urdf_xml : str
-        The URDF document.
+    urdf_xml : str or bytes
+        The URDF document: text, or the bytes of a file (decoded by its BOM or XML declaration, e.g.
+        ``encoding="ISO-8859-1"``; UTF-8 without one). A DTD is refused.
     flange_frame : str
         Name of the link that is the robot flange.
+    source : str, optional
+        Where the URDF comes from (a file name), for messages; default ``"robot.urdf"``.
+
+    What Pinocchio's URDF parser (urdfdom) prints on stderr is captured: it never reaches the terminal,
+    and it is the reason given when the URDF cannot be read.
     """
     import pinocchio as pin
 
-    try:
-        model = pin.buildModelFromXML(urdf_xml)
-    except Exception as exc:  # Pinocchio raises bare RuntimeError/ValueError on bad URDF
-        raise InputError("robot.urdf", "<urdf>", f"Pinocchio could not read it: {exc}") from None
+    where = source or "robot.urdf"
+    text = _urdf_text(urdf_xml, where)
+    with _captured_stderr() as captured:
+        try:
+            model = pin.buildModelFromXML(text)
+            failure = None
+        except Exception as exc:  # Pinocchio raises bare RuntimeError/ValueError on bad URDF
+            failure = str(exc)
+    said = _urdfdom_messages(captured[0] if captured else "")
+    if failure is not None:
+        raise InputError(where, Shown("<urdf>"), f"Pinocchio could not read it: {failure}"
+                         + (f" (urdfdom: {said})" if said else ""))
+    if said:
+        _log.info("urdfdom on %s: %s", where, said)
     if model.nq != N_JOINTS or model.nv != N_JOINTS or model.njoints != N_JOINTS + 1:
-        raise InputError("robot.urdf", model.name, f"needs 6 revolute joints in one chain, has nq={model.nq}")
+        raise InputError(where, model.name, f"needs 6 revolute joints in one chain, has nq={model.nq}")
     if not model.existFrame(flange_frame):
-        raise InputError("robot.urdf", model.name, f"has no link named {flange_frame!r} for the flange")
+        raise InputError(where, model.name, f"has no link named {flange_frame!r} for the flange")
     data = model.createData()
     pin.forwardKinematics(model, data, np.zeros(model.nq))
     placements, axes = [], []
     for i in range(1, model.njoints):
         if model.parents[i] != i - 1:
-            raise InputError("robot.urdf", model.names[i], "joints must form a single serial chain")
+            raise InputError(where, model.names[i], "joints must form a single serial chain")
         s = np.array(data.joints[i].S).reshape(6)
         if np.linalg.norm(s[:3]) > 1e-12 or abs(np.linalg.norm(s[3:]) - 1) > 1e-9:
-            raise InputError("robot.urdf", model.names[i], "is not a revolute joint")
+            raise InputError(where, model.names[i], "is not a revolute joint")
         placements.append(model.jointPlacements[i].homogeneous)
         axes.append(s[3:])
     fid = model.getFrameId(flange_frame)
     frame = model.frames[fid]
     if frame.parentJoint != N_JOINTS:
-        raise InputError("robot.urdf", flange_frame, "the flange must be fixed to the last joint")
+        raise InputError(where, flange_frame, "the flange must be fixed to the last joint")
     return Kinematics(
         joint_names=tuple(model.names[1:]),
         placements=np.array(placements),

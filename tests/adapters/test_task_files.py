@@ -144,3 +144,90 @@ def test_counterbalance_in_the_resource_file(tmp_path):
     (robot / "resource.json").write_text(json.dumps(doc))
     with pytest.raises(InputError, match=r"resource.json.counterbalance.*increase strictly"):
         load_resource(robot)
+
+
+# ---- errors in the file's terms: line, key, value as written; plausible ranges; upward tools --------------
+
+def _line_of(path, needle, nth=1):
+    lines = path.read_text().splitlines()
+    hits = [i + 1 for i, ln in enumerate(lines) if needle in ln]
+    return hits[nth - 1]
+
+
+@pytest.mark.parametrize("mutate, key, needle, message", [
+    (lambda d: d["process"].__setitem__("depth_of_cut_mm", 2000), "process.depth_of_cut_mm", '"depth_of_cut_mm"',
+     "= 2000: outside the plausible range 0.001..100 mm of the depth of cut a_p"),
+    (lambda d: d["process"].__setitem__("spindle_speed_rpm", 1e300), "process.spindle_speed_rpm", '"spindle_speed_rpm"',
+     "= 1e+300: outside the plausible range 1..100,000 rpm"),
+    (lambda d: d["process"].__setitem__("teeth", 1e12), "process.teeth", '"teeth"',
+     "= 1000000000000.0: outside the plausible range 1..100 of the number of teeth"),
+    (lambda d: d["process"].__setitem__("tool_diameter_mm", 1e300), "process.tool_diameter_mm", '"tool_diameter_mm"',
+     "= 1e+300: outside the plausible range 0.1..200 mm of the tool diameter"),
+    (lambda d: d["process"].__setitem__("feed_rate_mm_s", 2500), "process.feed_rate_mm_s", '"feed_rate_mm_s"',
+     "= 2500: outside the plausible range 0.01..2000 mm/s of the feed rate"),
+    (lambda d: d["process"].__setitem__("width_of_cut_mm", 9), "process.width_of_cut_mm", '"width_of_cut_mm"',
+     "= 9: a_e = 9 mm is wider than the tool diameter d = 8 mm"),
+    (lambda d: d["product"]["edges"][1].__setitem__("tool_dir", [0, 0, 1]),
+     "product.edges[1].tool_dir (edge 2 of 4 'B-C')", '"tool_dir"',
+     "= [0, 0, 1]: the tool points upward (world z component 1 > 0.1"),
+    (lambda d: d["product"]["edges"][2].__setitem__("end_mm", [1343, 43.005, 99]),
+     "product.edges[2] (edge 3 of 4 'C-D') length", '"name": "C-D"',
+     "= 0.005 mm: from (1343, 43, 99) to (1343, 43.005, 99) mm, outside the plausible range 0.01 mm..20 m"),
+    (lambda d: d["product"].__setitem__("l", 1e12), "product.l", '"l"', "outside the plausible range 0.1..10,000"),
+    (lambda d: d["process"]["frame_constraints"]["A"].__setitem__("min_deg", 200),
+     "process.frame_constraints.A.min_deg", '"min_deg"', "= 200: is greater than max_deg = 180"),
+])
+def test_errors_name_the_line_the_key_and_the_value_as_written(tmp_path, doc, mutate, key, needle, message):
+    mutate(doc)
+    p = tmp_path / "task.json"
+    p.write_text(json.dumps(doc, indent=2))
+    with pytest.raises(InputError) as exc:
+        load_task(p)
+    nth = 2 if "edges[1].tool_dir" in key else 1
+    line = _line_of(p, needle, nth) - (1 if key.endswith("length") else 0)  # an edge as a whole: its "{" line
+    assert str(exc.value).startswith(f"{p}:{line}: {key} "), str(exc.value)
+    assert message in str(exc.value)
+    assert "array(" not in str(exc.value) and "_m =" not in str(exc.value)
+
+
+def test_an_upward_tool_is_accepted_when_the_file_allows_it(tmp_path, doc):
+    doc["product"]["edges"][1]["tool_dir"] = [0, 0, 1]
+    doc["product"]["edges"][1]["allow_upward_tool"] = True
+    assert load_task(_write(tmp_path, doc)).task.product.edges[1].allow_upward_tool
+    del doc["product"]["edges"][1]["allow_upward_tool"]
+    doc["product"]["allow_upward_tool"] = True
+    assert load_task(_write(tmp_path, doc)).task.product.allow_upward_tool
+    doc["product"]["allow_upward_tool"] = "yes"
+    with pytest.raises(InputError, match=r"product.allow_upward_tool = 'yes': must be true or false"):
+        load_task(_write(tmp_path, doc))
+
+
+def test_a_dict_without_positions_still_names_the_field(doc):
+    from stiffmill.adapters.task_files import task_from_dict
+
+    doc["process"]["depth_of_cut_mm"] = 2000
+    with pytest.raises(InputError, match=r"^<request>: process.depth_of_cut_mm = 2000: outside the plausible range"):
+        task_from_dict(doc, "<request>")
+
+
+def test_a_robot_folder_with_a_latin_1_urdf(tmp_path, doc):
+    """The URDF's declared encoding is honoured (core.robot.kinematics_from_urdf decodes bytes by it) once the
+    robot folder's URDF is read as bytes; until then a clear error names the robot, never a traceback."""
+    import shutil
+
+    from stiffmill.adapters.resource_files import ROBOTS_DIR
+
+    robot = tmp_path / "robot"
+    shutil.copytree(ROBOTS_DIR / "kuka_kr270_r2700_ultra", robot)
+    urdf = robot / "kr270_r2700_ultra.urdf"
+    data = urdf.read_bytes()
+    body = data.split(b"?>", 1)[1]
+    urdf.write_bytes(b'<?xml version="1.0" encoding="ISO-8859-1"?>\n<!-- f\xfcr Fr\xe4sen -->' + body)
+    doc["resource"]["robot"] = "robot"
+    p = _write(tmp_path, doc)
+    try:
+        tf = load_task(p)
+    except InputError as exc:
+        assert str(exc).startswith(f"{p}:1: resource.robot = 'robot': a file of this robot folder is not UTF-8")
+    else:
+        assert tf.task.resource.robot.kinematics.joint_names[0] == "joint_a1"

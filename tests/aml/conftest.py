@@ -16,11 +16,33 @@ def project():
     return PROJECT
 
 
+def shared_file(relative: str, shared: Path | None = None) -> Path | None:
+    """A file of the workplace's shared folder (``../shared``), or None in a clone without that folder.
+
+    A user's clone has no ``../shared``: the checks that need it are skipped there. Where ``../shared``
+    exists (this machine, CI), a missing file is a failure, never a skip: a skip would hide it.
+    """
+    shared = SHARED if shared is None else shared
+    if not shared.is_dir():
+        return None
+    path = shared / relative
+    if not path.exists():
+        pytest.fail(f"{path} is missing, although the shared folder {shared} exists", pytrace=False)
+    return path
+
+
+def shared_or_skip(relative: str, what: str) -> Path:
+    """:func:`shared_file`, skipping the test when there is no shared folder at all."""
+    path = shared_file(relative)
+    if path is None:
+        pytest.skip(f"{what} is not here: {SHARED} is absent (a user's clone); it comes with the workplace's "
+                    "shared folder")
+    return path
+
+
 @pytest.fixture(scope="session")
 def caex3_schema():
-    xsd = SHARED / "schema" / "CAEX_ClassModel_V.3.0.xsd"
-    if not xsd.is_file():
-        pytest.skip(f"the CAEX 3.0 schema is not here ({xsd}); it comes with the workplace's shared folder")
+    xsd = shared_or_skip("schema/CAEX_ClassModel_V.3.0.xsd", "the CAEX 3.0 schema")
     from lxml import etree
 
     return etree.XMLSchema(etree.parse(str(xsd)))

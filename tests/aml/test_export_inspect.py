@@ -9,7 +9,7 @@ from stiffmill.aml.export import export_aml
 from stiffmill.aml.inspect import inspect_aml
 from stiffmill.aml.ppr import import_aml
 
-from .conftest import assert_same_task, shared_examples
+from .conftest import assert_same_task, shared_examples, shared_or_skip
 
 
 def test_export_validates_and_reimports(project, tmp_path, caex3_schema):
@@ -58,8 +58,7 @@ def test_inspect_every_shared_example(path: Path):
 
 
 def test_shared_examples_are_there_or_skipped():
-    if not shared_examples():
-        pytest.skip("../shared/aml-examples is not here (a user's clone); the inspect tests above did not run")
+    shared_or_skip("aml-examples", "../shared/aml-examples (the inspect tests above did not run)")
     assert len(shared_examples()) >= 6
 
 

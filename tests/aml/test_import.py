@@ -14,7 +14,7 @@ from stiffmill.aml.ppr import import_aml
 from stiffmill.core import CuttingParameters, Edge, MillingTask, ProcessModel, ProductModel, material
 from stiffmill.core.process import FrameConstraint, ProcessFrameConstraints
 
-from .conftest import assert_same_task
+from .conftest import assert_same_task, shared_file
 
 
 def paper_square_in_code() -> MillingTask:
@@ -89,8 +89,9 @@ def test_caex_215_form_imports_the_same(project, tmp_path):
 
     assert parse_caex(old).version == "2.15"
     assert_same_task(imp.task, import_aml(aml).task)
-    xsd = (project.parents[2].parent / "shared" / "schema" / "CAEX_ClassModel_V2.15.xsd")
-    if xsd.is_file():
+    assert imp.warnings == []  # a clean 2.15 file: no version warning, no unresolved class or link
+    xsd = shared_file("schema/CAEX_ClassModel_V2.15.xsd")  # None only in a clone without ../shared
+    if xsd is not None:
         from lxml import etree
 
         assert etree.XMLSchema(etree.parse(str(xsd))).validate(etree.parse(str(old)))

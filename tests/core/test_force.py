@@ -245,3 +245,61 @@ def test_bad_cutting_parameters(field, kwargs):
     assert isinstance(exc.value, ValueError)
     assert exc.value.field == f"process.cutting.{field}"
     assert repr(next(iter(kwargs.values()))) in str(exc.value)
+
+
+# ---- plausible ranges ------------------------------------------------------------------------------
+
+_OK = dict(spindle_speed_rpm=1000, feed_rate_m_s=0.005, depth_of_cut_m=0.001, teeth=4, tool_diameter_m=0.008)
+
+
+@pytest.mark.parametrize("field, value, shown, limits", [
+    ("spindle_speed_rpm", 1e300, None, "1..100,000 rpm"),
+    ("spindle_speed_rpm", 0.5, None, "1..100,000 rpm"),
+    ("spindle_speed_rpm", -1000, None, "1..100,000 rpm"),
+    ("feed_rate_m_s", 3.0, "3000 mm/s", "0.01..2000 mm/s"),
+    ("feed_rate_m_s", 1e-6, "0.001 mm/s", "0.01..2000 mm/s"),
+    ("depth_of_cut_m", 2.0, "2000 mm", "0.001..100 mm"),
+    ("depth_of_cut_m", 1e300, "1e+303 mm", "0.001..100 mm"),
+    ("depth_of_cut_m", 1e-7, "0.0001 mm", "0.001..100 mm"),
+    ("tool_diameter_m", 1e297, "1e+300 mm", "0.1..200 mm"),
+    ("tool_diameter_m", 0.5, "500 mm", "0.1..200 mm"),
+    ("teeth", 1e12, None, "1..100"),
+    ("teeth", 101, None, "1..100"),
+])
+def test_absurd_cutting_parameters_name_field_value_and_range(field, value, shown, limits):
+    from stiffmill.core._checks import RangeError
+
+    with pytest.raises(RangeError) as exc:
+        CuttingParameters(**{**_OK, field: value})
+    e = exc.value
+    assert isinstance(e, InputError) and e.field == f"process.cutting.{field}" and e.value == value
+    assert str(e).startswith(f"process.cutting.{field} = {value!r}: ")
+    assert f"outside the plausible range {limits}" in str(e) and e.limits == limits
+    if shown:
+        assert f"is {shown}, " in str(e)
+    assert e.detail.startswith("outside the plausible range") and repr(value) not in e.detail
+
+
+def test_the_ranges_hold_their_ends():
+    for kw in (dict(spindle_speed_rpm=100_000, feed_rate_m_s=2.0, teeth=100), dict(spindle_speed_rpm=1, feed_rate_m_s=1e-5,
+                                                                                   teeth=1),
+               dict(depth_of_cut_m=0.1, tool_diameter_m=0.2), dict(depth_of_cut_m=1e-6, tool_diameter_m=1e-4),
+               dict(width_of_cut_m=1e-6)):
+        CuttingParameters(**{**_OK, **kw})
+
+
+def test_an_absurd_feed_per_tooth_is_refused():
+    from stiffmill.core._checks import RangeError
+
+    with pytest.raises(RangeError, match=r"gives f_z = 30,000 mm per tooth at 2000 mm/s, 1 rpm and 4 teeth, outside "
+                                         r"the plausible range 0.00001..10 mm of the feed per tooth") as exc:
+        CuttingParameters(**{**_OK, "feed_rate_m_s": 2.0, "spindle_speed_rpm": 1})
+    assert exc.value.field == "process.cutting.feed_rate_m_s"
+    with pytest.raises(RangeError, match="feed per tooth"):
+        CuttingParameters(**{**_OK, "feed_rate_m_s": 1e-5, "spindle_speed_rpm": 100_000, "teeth": 100})
+
+
+def test_width_of_cut_beyond_the_diameter_is_said_in_mm():
+    with pytest.raises(InputError, match=r"a_e = 9 mm is wider than the tool diameter d = 8 mm \(a_e <= d") as exc:
+        CuttingParameters(**{**_OK, "width_of_cut_m": 0.009})
+    assert "array(" not in str(exc.value)

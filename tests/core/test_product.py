@@ -75,3 +75,61 @@ def test_bad_product():
         ProductModel(())
     with pytest.raises(InputError, match="product.l"):
         ProductModel((E1,), l=0)
+
+
+# ---- plausible ranges, upward tools, messages ---------------------------------------------------------
+
+def test_edge_length_range():
+    from stiffmill.core._checks import RangeError
+
+    Edge([0, 0, 0], [1e-5, 0, 0], [0, 0, -1])  # 0.01 mm: the shortest
+    Edge([0, 0, 0], [20.0, 0, 0], [0, 0, -1])  # 20 m: the longest
+    with pytest.raises(RangeError, match=r"edge 'e'.length = 0.005 mm: from \(0, 0, 0\) to \(0.005, 0, 0\) mm, "
+                                         r"outside the plausible range 0.01 mm..20 m of the length of an edge"):
+        Edge([0, 0, 0], [5e-6, 0, 0], [0, 0, -1], name="e")
+    with pytest.raises(RangeError, match=r"= 21,000 mm: from \(0, 0, 0\) to \(21,000, 0, 0\) mm, .*0.01 mm..20 m"):
+        Edge([0, 0, 0], [21.0, 0, 0], [0, 0, -1], name="e")
+    with pytest.raises(InputError, match="more than 1000 m from the world origin"):
+        Edge([0, 0, 1e300], [1, 0, 1e300], [0, 0, -1])
+
+
+@pytest.mark.parametrize("tool", [[0, 0, 1], [0, 0.9, 0.2], [1, 0, 0.15]])
+def test_an_upward_tool_is_refused_unless_allowed(tool):
+    up = Edge([1.2, 0.0, 0.5], [1.2, 0.1, 0.5], tool, name="B-C")
+    assert up.tool_dir[2] > 0.1
+    with pytest.raises(InputError) as exc:
+        ProductModel((E1, up))
+    msg = str(exc.value)
+    assert msg.startswith("edge 2 of 2 'B-C'.tool_dir = (")
+    assert "the tool points upward" in msg and "set allow_upward_tool on the edge or the product" in msg
+    assert exc.value.edge_number == 2
+    assert ProductModel((E1, up), allow_upward_tool=True).allow_upward_tool
+    allowed = Edge([1.2, 0.0, 0.5], [1.2, 0.1, 0.5], tool, name="B-C", allow_upward_tool=True)
+    assert ProductModel((E1, allowed)).edges[1].allow_upward_tool
+
+
+def test_a_horizontal_or_slightly_raised_tool_is_not_upward():
+    side = Edge([1.2, 0.0, 0.5], [1.2, 0.1, 0.5], [1, 0, 0.1])  # z = 0.0995 after normalising: at the limit
+    ProductModel((side,))
+
+
+def test_l_range():
+    from stiffmill.core._checks import RangeError
+
+    with pytest.raises(RangeError, match=r"product.l = 1000000000000.0: outside the plausible range 0.1..10,000"):
+        ProductModel((E1,), l=1e12)
+    ProductModel((E1,), l=6.0)
+
+
+@pytest.mark.parametrize("kwargs, text", [
+    (dict(start=np.array([0, np.nan, 0]), end=[1, 0, 0], tool_dir=[0, 0, -1]), "edge 'x'.start = (0, nan, 0)"),
+    (dict(start=np.zeros(3), end=np.array([1.0, 0, 0]), tool_dir=np.array([1.0, 0, 0])),
+     "edge 'x'.tool_dir = (1, 0, 0): is parallel to the feed direction (1, 0, 0)"),
+    (dict(start=np.zeros(3), end=np.zeros(3), tool_dir=np.array([0, 0, -1.0])), "edge 'x'.end = (0, 0, 0) m"),
+    (dict(start=np.zeros(3), end=np.array([1.0, 0, 0]), tool_dir=np.zeros(3)), "edge 'x'.tool_dir = [0.0, 0.0, 0.0]"),
+])
+def test_edge_messages_have_no_numpy_reprs(kwargs, text):
+    with pytest.raises(InputError) as exc:
+        Edge(**kwargs, name="x")
+    assert text in str(exc.value)
+    assert "array(" not in str(exc.value) and "np.float" not in str(exc.value)

@@ -79,3 +79,65 @@ def test_bad_urdf_is_a_clear_error(urdf_text):
 def test_wrong_q_shape(robot):
     with pytest.raises(InputError, match=r"expected shape \(\.\.\., 6\)"):
         flange_pose(robot, np.zeros(5))
+
+
+# ---- URDF bytes and encodings, urdfdom's stderr, tool ranges --------------------------------------------
+
+def test_urdf_bytes_are_decoded_by_their_declaration(urdf_text):
+    body = urdf_text.split("?>", 1)[1]  # without its XML declaration
+    latin1 = '<?xml version="1.0" encoding="ISO-8859-1"?>\n<!-- für Fräsen -->' + body
+    kin = kinematics_from_urdf(latin1.encode("iso-8859-1"))
+    ref = kinematics_from_urdf(urdf_text)
+    np.testing.assert_array_equal(kin.placements, ref.placements)
+    # a link named with a non-ASCII letter, in UTF-16 with a BOM
+    renamed = '<?xml version="1.0" encoding="UTF-16"?>' + body.replace("tool0", "flänsch")
+    assert kinematics_from_urdf(renamed.encode("utf-16"), "flänsch").joint_names == ref.joint_names
+
+
+@pytest.mark.parametrize("data, message", [
+    (b"<?xml version='1.0' encoding='UTF-8'?>\n<robot>\n<!-- f\xfcr --></robot>",
+     r"r.urdf = <\d+ bytes>: byte 0xfc at line 3 is not valid UTF-8 \(the declared encoding\)"),
+    (b"<robot>\n<!-- f\xfcr --></robot>", r"byte 0xfc at line 2 is not valid utf-8 \(the assumed \(no encoding declaration\)"),
+    (b"<?xml version='1.0' encoding='klingon'?><robot/>", "names an encoding Python does not know"),
+    (b'<?xml version="1.0"?><!DOCTYPE r [<!ENTITY x SYSTEM "file:///etc/passwd">]><robot>&x;</robot>',
+     "document type declaration"),
+])
+def test_undecodable_or_hostile_urdf_bytes_are_clear_errors(data, message):
+    with pytest.raises(InputError, match=message):
+        kinematics_from_urdf(data, source="r.urdf")
+
+
+def test_urdfdom_messages_do_not_reach_stderr(capfd):
+    no_limits = ("<robot name='x'><link name='a'/><link name='b'/><joint name='j' type='revolute'>"
+                 "<parent link='a'/><child link='b'/></joint></robot>")
+    capfd.readouterr()
+    with pytest.raises(InputError) as exc:
+        kinematics_from_urdf(no_limits, source="x.urdf")
+    assert capfd.readouterr() == ("", "")
+    assert str(exc.value).startswith("x.urdf = <urdf>: Pinocchio could not read it")
+    assert "(urdfdom: Joint [j] is of type REVOLUTE but it does not specify limits" in str(exc.value)
+    assert "\n" not in str(exc.value)
+    with pytest.raises(InputError, match="urdfdom: Error=XML_ERROR"):
+        kinematics_from_urdf("this is not xml")
+    assert capfd.readouterr() == ("", "")
+    # and after it, fd 2 is the terminal's again
+    import os
+
+    os.write(2, b"still here\n")
+    assert capfd.readouterr().err == "still here\n"
+
+
+def test_tool_ranges(resource):
+    from dataclasses import replace
+
+    from stiffmill.core._checks import RangeError
+
+    tool = resource.tool
+    with pytest.raises(RangeError, match=r"tool.mass_kg = 40200.0: outside the plausible range 0..2000 kg"):
+        replace(tool, mass_kg=40200.0)
+    far = tool.flange_to_tcp.copy()
+    far[:3, 3] = [6.0, 0.0, 0.0]
+    with pytest.raises(RangeError, match="6000 mm from the flange: outside the plausible range 0..5000 mm of the TCP offset"):
+        replace(tool, flange_to_tcp=far)
+    with pytest.raises(RangeError, match="centre of mass"):
+        replace(tool, com_m=np.array([0.0, 0.0, 7.0]))
