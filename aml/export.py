@@ -147,7 +147,11 @@ def aml_document(task: MillingTask, configuration: int, file_name: str, files: d
         w.vec(x, "EndPoint", e.end * 1e3, "mm")
         w.vec(x, "FeedDirection", e.feed_dir)
         w.vec(x, "ToolDirection", e.tool_dir)
+        if e.allow_upward_tool:
+            w.attr(x, "AllowUpwardTool", "true", dtype="xs:boolean")
         w.sub(x, "RoleRequirements", RefBaseRoleClassPath=ROLE_EDGE)
+    if prod.allow_upward_tool:
+        w.attr(wp, "AllowUpwardTool", "true", dtype="xs:boolean")
     w.sub(wp, "RoleRequirements", RefBaseRoleClassPath=ROLE_PRODUCT)
 
     # process

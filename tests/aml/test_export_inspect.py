@@ -78,3 +78,22 @@ def test_a_counterbalance_survives_export_and_import(project, tmp_path, caex3_sc
     again = import_aml(out).task
     assert again.resource.counterbalance.source == "test table"
     assert_same_task(again, task)
+
+
+def test_an_allowed_upward_tool_survives_export_and_import(project, tmp_path, caex3_schema):
+    from dataclasses import replace
+
+    import numpy as np
+    from lxml import etree
+
+    from stiffmill.core.product import Edge, ProductModel
+
+    imp = import_aml(project)
+    e = imp.task.product.edges[0]
+    up = Edge(e.start, e.end, -np.asarray(e.tool_dir), e.feed_dir, name=e.name, allow_upward_tool=True)
+    prod = ProductModel((up, *imp.task.product.edges[1:]), imp.task.product.l, imp.task.product.workpiece)
+    out = export_aml(replace(imp.task, product=prod), imp.configuration, tmp_path, "up")
+    assert caex3_schema.validate(etree.parse(str(out))), caex3_schema.error_log
+    again = import_aml(out).task.product
+    assert again.edges[0].allow_upward_tool and not again.edges[1].allow_upward_tool
+    np.testing.assert_allclose(again.edges[0].tool_dir, [0, 0, 1])
