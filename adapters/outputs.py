@@ -76,8 +76,10 @@ def files_from_document(doc: dict, name: str = "stiffmill") -> dict[str, str | b
     return files
 
 
-def plan_files(plan: Plan, name: str = "stiffmill", timings: dict | None = None) -> dict[str, str | bytes]:
-    """All outputs of a local plan by file name (see :func:`files_from_document`)."""
+def plan_files(plan: Plan, name: str = "stiffmill", timings: dict | None = None,
+               warnings: list[str] | None = None) -> dict[str, str | bytes]:
+    """All outputs of a local plan by file name (see :func:`files_from_document`); ``warnings`` of the
+    import are recorded in plan.json."""
     from .plan_json import plan_to_dict
 
-    return files_from_document(plan_to_dict(plan, timings, include_cost_map=True), name)
+    return files_from_document(plan_to_dict(plan, timings, include_cost_map=True, warnings=warnings), name)

@@ -69,10 +69,12 @@ def _baselines(plan: Plan) -> dict:
     return out
 
 
-def plan_to_dict(plan: Plan, timings: dict | None = None, include_cost_map: bool = False) -> dict:
+def plan_to_dict(plan: Plan, timings: dict | None = None, include_cost_map: bool = False,
+                 warnings: list[str] | None = None) -> dict:
     """The plan as the ``stiffmill.plan/1`` document (JSON-ready: lists, numbers, strings; nan -> null).
 
-    ``include_cost_map`` adds the grid's state costs (``cost_map``), from which the cost-map picture is drawn.
+    ``include_cost_map`` adds the grid's state costs (``cost_map``), from which the cost-map picture is
+    drawn; ``warnings`` (the import's) are recorded as ``warnings``.
     """
     from stiffmill.core.ik import status_of, turn_of
 
@@ -133,6 +135,7 @@ def plan_to_dict(plan: Plan, timings: dict | None = None, include_cost_map: bool
         "timings": all_timings,
         "summary": summary,
         "baseline_path": _path_arrays(plan.baseline),
+        "warnings": list(warnings or []),
     }
     if plan.baselines.get("constant_heading") is not None:
         doc["constant_heading_path"] = _path_arrays(plan.baselines["constant_heading"])

@@ -24,32 +24,16 @@ EXAMPLES = """examples:
 
 
 def _load(path: str, compliance_units: str | None):
-    """A task file: an AML project (.aml) or a stiffmill task (.json)."""
-    from dataclasses import replace
+    """A task file: an AML project (.aml), a zipped project (.amlx/.zip) or a stiffmill task (.json), read by
+    the loader the planner service uses (:func:`stiffmill.plugin.projects.load_project`)."""
+    from stiffmill.adapters.task_files import TaskFile
+    from stiffmill.plugin.projects import load_project, with_compliance_units
 
-    from stiffmill.adapters.task_files import TaskFile, load_task
-
-    if path.lower().endswith(".aml"):
-        from stiffmill.aml.ppr import import_aml
-
-        imp = import_aml(path)
-        tf = TaskFile(imp.task, imp.configuration, imp.source)
-    elif path.lower().endswith((".amlx", ".zip")):  # a zipped project (AML container)
-        from stiffmill.plugin.protocol import ENCODING_ZIP, load_project
-
-        try:
-            data = Path(path).read_bytes()
-        except OSError as exc:
-            raise InputError(path, None, f"cannot be read: {exc.strerror}") from None
-        task, cfg = load_project(data, ENCODING_ZIP)
-        tf = TaskFile(task, cfg, path)
-    else:
-        tf = load_task(path)
-    if compliance_units:
-        res = tf.task.resource
-        comp = res.compliance.with_units(compliance_units, "--compliance-units")
-        tf = replace(tf, task=replace(tf.task, resource=replace(res, compliance=comp)))
-    return tf
+    warnings: list[str] = []
+    task, cfg = load_project(path, warnings=warnings)
+    for w in warnings:
+        print(f"stiffmill: warning: {w}", file=sys.stderr)
+    return TaskFile(with_compliance_units(task, compliance_units, "--compliance-units"), cfg, path, warnings)
 
 
 def cmd_demo(args) -> int:
@@ -111,7 +95,7 @@ def cmd_plan(args) -> int:
     plan = plan_task(tf.task, cfg, opts, progress)
     t1 = time.perf_counter()
     name = Path(args.task).stem
-    files = plan_files(plan, name, {"import": round(t_import, 6)})
+    files = plan_files(plan, name, {"import": round(t_import, 6)}, tf.warnings)
     written = write_outputs(files, args.out)
     progress("output", 1.0)
     print(format_plan_summary(plan))
@@ -191,16 +175,23 @@ def _stop_event():
 
 
 def cmd_serve(args) -> int:
+    import logging
+
     from stiffmill.plugin.service import PlannerService
     from stiffmill.plugin.zconfig import DEFAULT_ENDPOINT, zenoh_config
 
     listen = args.listen or ([] if args.config else [DEFAULT_ENDPOINT])
     cfg = zenoh_config("peer", listen, args.connect or [], args.config)
+    if args.workers < 1 or args.queue < 1 or args.max_states < 1:
+        raise InputError("--workers/--queue/--max-states", (args.workers, args.queue, args.max_states), "must be >= 1")
     done = _stop_event()
-    with PlannerService(cfg, workers=args.workers, queue_size=args.queue) as svc:
+    # the service's log (stderr): warnings and errors, each with its request id (INTERNAL details go here)
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    with PlannerService(cfg, workers=args.workers, queue_size=args.queue, max_states=args.max_states) as svc:
         ids = ", ".join(w.id for w in svc.workers)
         print(f"stiffmill planner service on {', '.join(listen) or '(config)'}: workers {ids}; "
-              f"queue {args.queue} per worker, BUSY beyond", flush=True)
+              f"queue {args.queue} per worker, BUSY beyond; at most {args.max_states:,} grid states a request",
+              flush=True)
         done.wait()
         print("stiffmill: stopping", flush=True)
     return 0
@@ -220,9 +211,20 @@ def cmd_router(args) -> int:
     return 0
 
 
+REQUEST_EXIT = """exit codes:
+  0  the plan was written
+  2  bad input: the project cannot be read (found here, with the same message as `stiffmill plan`; nothing
+     is sent), the service answered BAD_REQUEST, or a bad option or output folder
+  3  service error: the service answered UNREACHABLE, TIMEOUT, CANCELLED, BUSY or INTERNAL, or no service
+     answered (none running, or it vanished and no other took the request)
+"""
+
+
 def cmd_request(args) -> int:
     from stiffmill.adapters.outputs import files_from_document, write_outputs
     from stiffmill.plugin.client import PlannerClient
+    from stiffmill.plugin.projects import pack_project
+    from stiffmill.plugin.protocol import ServiceError
     from stiffmill.plugin.zconfig import DEFAULT_ENDPOINT, zenoh_config
 
     # client mode: it reaches the workers whether it connects to a service directly or through a router
@@ -232,22 +234,29 @@ def cmd_request(args) -> int:
         options["objective"] = args.objective
     if args.compliance_units:
         options["compliance_units"] = args.compliance_units
+    for name in ("k_step", "dalpha_step_deg"):
+        if getattr(args, name) is not None:
+            options[name] = getattr(args, name)
     show = sys.stderr.isatty()
 
     def progress(msg):
         if show:
             print(f"  {msg['stage']:<12s} {msg['fraction'] * 100:3.0f} %  (worker {msg['worker']})", file=sys.stderr, flush=True)
 
-    with PlannerClient(cfg) as client:
+    # read the project before any Zenoh session: a broken one fails here as `stiffmill plan` does (exit 2)
+    payload, encoding = pack_project(args.task)
+    try:
+        client = PlannerClient(cfg)
+    except Exception as exc:  # zenoh's own error: no router or service at the endpoint
+        reason = str(exc).split("  at ", 1)[0].strip()  # zenoh appends where in its sources it failed
+        print(f"stiffmill: error: cannot reach the planner service: {reason}", file=sys.stderr)
+        return 3
+    with client:
         try:
-            doc, meta = client.plan_file(args.task, options, timeout_s=args.timeout, progress=progress)
-        except Exception as exc:
-            from stiffmill.plugin.protocol import ServiceError
-
-            if isinstance(exc, ServiceError):
-                print(f"stiffmill: error: {exc.code}: {exc.message}", file=sys.stderr)
-                return 3
-            raise
+            doc, meta = client.request(payload, encoding, options, timeout_s=args.timeout, progress=progress)
+        except ServiceError as exc:
+            print(f"stiffmill: error: {exc.code}: {exc.message}", file=sys.stderr)
+            return 2 if exc.code == "BAD_REQUEST" else 3
     written = write_outputs(files_from_document(doc, Path(args.task).stem), args.out)
     sm = doc["summary"]
     print(f"planned by worker {meta.get('worker')} in {meta.get('planning_time_s', 0):.3f} s: max {sm['max_deviation_mm']:.3f} mm, "
@@ -285,6 +294,8 @@ def _units_option(sp):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from stiffmill.plugin.worker import DEFAULT_MAX_STATES
+
     p = argparse.ArgumentParser(prog="stiffmill", description="Stiffness-optimal motion for robotic milling.",
                                 epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
@@ -307,6 +318,9 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--connect", action="append", help="endpoint to connect to (e.g. a router)")
     sv.add_argument("--workers", type=int, default=1, help="planning processes (default 1)")
     sv.add_argument("--queue", type=int, default=4, help="requests waiting per worker before BUSY (default 4)")
+    sv.add_argument("--max-states", type=int, default=DEFAULT_MAX_STATES,
+                    help="most (k, delta-alpha) grid states one request may ask for: (k_max/k_step + 1) x "
+                         f"(delta-alpha range/dalpha_step + 1); BAD_REQUEST beyond (default {DEFAULT_MAX_STATES})")
     sv.set_defaults(func=cmd_serve)
 
     ro = sub.add_parser("router", help="run a Zenoh router (for workers on several machines)")
@@ -315,7 +329,8 @@ def build_parser() -> argparse.ArgumentParser:
     ro.add_argument("--connect", action="append")
     ro.set_defaults(func=cmd_router)
 
-    rq = sub.add_parser("request", help="ask the planner service for a plan and write the same outputs as plan")
+    rq = sub.add_parser("request", help="ask the planner service for a plan and write the same outputs as plan",
+                        epilog=REQUEST_EXIT, formatter_class=argparse.RawDescriptionHelpFormatter)
     rq.add_argument("task", help="an AML project (sent zipped with its files), a .zip/.amlx or a JSON task")
     rq.add_argument("--connect", action="append", help="service endpoint (default tcp/127.0.0.1:7447)")
     rq.add_argument("--config")
@@ -324,6 +339,9 @@ def build_parser() -> argparse.ArgumentParser:
     _objective_option(rq)
     rq.add_argument("--seed", type=int, default=1)
     rq.add_argument("--time-limit", type=float, default=10.0)
+    rq.add_argument("--k-step", type=float, default=None, help="grid step in k (default: the service's, 1)")
+    rq.add_argument("--dalpha-step-deg", type=float, default=None,
+                    help="grid step in delta-alpha (default: the service's, 1 deg)")
     _units_option(rq)
     rq.add_argument("--timeout", type=float, default=120.0, help="seconds to wait for the plan (default 120)")
     rq.set_defaults(func=cmd_request)

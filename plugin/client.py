@@ -13,7 +13,8 @@ import time
 import uuid
 from pathlib import Path
 
-from .protocol import ENCODING_AML, ENCODING_JSON, ENCODING_ZIP, PREFIX, ServiceError, keys, zip_project
+from .projects import pack_project
+from .protocol import PREFIX, ServiceError, keys
 
 __all__ = ["PlannerClient"]
 
@@ -122,14 +123,12 @@ class PlannerClient:
                 sub.undeclare()
 
     def plan_file(self, path: str | Path, options: dict | None = None, **kw) -> tuple[dict, dict]:
-        """Plan an AML project (sent zipped with the files it references) or a JSON task file."""
-        p = Path(path)
-        if p.suffix.lower() == ".json":
-            return self.request(p.read_bytes(), ENCODING_JSON, options, **kw)
-        if p.suffix.lower() in (".zip", ".amlx"):
-            return self.request(p.read_bytes(), ENCODING_ZIP, options, **kw)
-        try:
-            payload = zip_project(p)
-        except Exception:
-            return self.request(p.read_bytes(), ENCODING_AML, options, **kw)
-        return self.request(payload, ENCODING_ZIP, options, **kw)
+        """Plan a project file: an AML project (sent zipped with the files it references), a zipped project
+        (.amlx/.zip) or a JSON task.
+
+        The project is read here first with the loader ``stiffmill plan`` uses: a broken project (say, a
+        referenced file missing) raises its :class:`~stiffmill.core.errors.InputError` with the same
+        message, and nothing is sent.
+        """
+        payload, encoding = pack_project(path)
+        return self.request(payload, encoding, options, **kw)

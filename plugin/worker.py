@@ -1,49 +1,87 @@
 """The planning process behind one worker of the service: it receives jobs on a pipe and plans them.
 
 Run as its own process so that a crash of a native library ends one request, not the service. Messages
-from the service: ``("plan", request_id, payload, encoding, options)`` or ``("stop",)``. Messages back:
-``("progress", request_id, stage, fraction)``, ``("done", request_id, plan_json_bytes, planning_s, compute_s)``
-(compute_s: import, planning and the document together),
-``("error", request_id, code, message, details)``.
+from the service: ``("plan", request_id, payload, encoding, options, workdir, max_states)`` or ``("stop",)``;
+``workdir`` is an empty folder the service made for this request and removes when the request ends (also
+when this process is killed). Messages back: ``("progress", request_id, stage, fraction)``,
+``("done", request_id, plan_json_bytes, planning_s, compute_s)`` (compute_s: import, planning and the
+document together), ``("error", request_id, code, message, details)``. For INTERNAL, ``details`` holds the
+traceback for the service's log; the service never sends it to the client.
 """
 from __future__ import annotations
 
+import math
 import os
 import time
 import traceback
-from dataclasses import replace
 
-__all__ = ["worker_main", "plan_request"]
+__all__ = ["worker_main", "plan_request", "grid_states", "DEFAULT_MAX_STATES"]
+
+DEFAULT_MAX_STATES = 2_000_000
 
 
-def plan_request(payload: bytes, encoding: str, options: dict, progress=None) -> tuple[bytes, float]:
-    """Plan one request: (plan document as JSON bytes, planning seconds). Raises ServiceError/PlanningError."""
-    from stiffmill.adapters.plan_json import plan_json, plan_to_dict
+def grid_states(task, k_step: float, dalpha_step_deg: float) -> int:
+    """How many (k, delta-alpha) states the planner's grid holds: (k_max/k_step + 1) x (range/step + 1).
+
+    Computed without building the grid; steps that do not divide their range into whole steps raise
+    :class:`~stiffmill.core.errors.InputError` (as the planner would, after allocating).
+    """
     from stiffmill.core.errors import InputError
+
+    for name, v in (("k_step", k_step), ("dalpha_step_deg", dalpha_step_deg)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            raise InputError(f"options.{name}", v, "must be a finite number > 0")
+    k_max = float(task.product.k_max)
+    lo, hi = task.process.frame_constraints.dalpha_bounds
+    nk = k_max / k_step
+    na = (hi - lo) / math.radians(dalpha_step_deg)
+    if not (math.isfinite(nk) and math.isfinite(na)) or nk > 1e15 or na > 1e15:
+        return 2 ** 63  # beyond any limit
+    if abs(nk - round(nk)) > 1e-9:
+        raise InputError("options.k_step", k_step, f"does not divide n*l = {k_max:g} into whole steps")
+    if hi > lo and (abs(na - round(na)) > 1e-6 or round(na) < 1):
+        raise InputError("options.dalpha_step_deg", dalpha_step_deg,
+                         f"does not divide the delta-alpha range [{math.degrees(lo):g}, {math.degrees(hi):g}] deg "
+                         "into whole steps")
+    return (int(round(nk)) + 1) * (int(round(na)) + 1)
+
+
+def plan_request(payload: bytes, encoding: str, options: dict, progress=None, workdir=None,
+                 max_states: int = DEFAULT_MAX_STATES) -> tuple[bytes, float]:
+    """Plan one request: (plan document as JSON bytes, planning seconds).
+
+    Raises InputError (bad project or options: BAD_REQUEST), ServiceError or PlanningError.
+    """
+    from stiffmill.adapters.plan_json import plan_json, plan_to_dict
     from stiffmill.core.planning.plan import PlanOptions, plan_task
 
-    from .protocol import ServiceError, load_project
+    from .projects import load_project, with_compliance_units
+    from .protocol import ServiceError
 
-    task, cfg = load_project(payload, encoding)
+    warnings: list[str] = []
+    task, cfg = load_project(payload, encoding, workdir=workdir, warnings=warnings)
     o = dict(options)
-    if "compliance_units" in o:
-        res = task.resource
-        comp = res.compliance.with_units(o.pop("compliance_units"), "options.compliance_units")
-        task = replace(task, resource=replace(res, compliance=comp))
+    task = with_compliance_units(task, o.pop("compliance_units", None), "options.compliance_units")
     cfg = o.pop("configuration", cfg)
     include_map = bool(o.pop("include_cost_map", False))
     o.pop("timeout_s", None)
-    try:
-        opts = PlanOptions(**o)
-    except InputError as exc:
-        raise ServiceError("BAD_REQUEST", str(exc), {"field": exc.field}) from None
+    opts = PlanOptions(**o)
+    states = grid_states(task, opts.k_step, opts.dalpha_step_deg)
+    if states > max_states:
+        shown = f"{states:,}" if states < 2 ** 63 else "more than 10^15"
+        raise ServiceError("BAD_REQUEST", f"the grid of k_step = {opts.k_step:g}, dalpha_step_deg = "
+                                          f"{opts.dalpha_step_deg:g} has {shown} states, over this service's limit "
+                                          f"of {max_states:,}; use coarser steps",
+                           {"field": "options", "states": min(states, 2 ** 63), "max_states": max_states})
     plan = plan_task(task, cfg, opts, progress)
-    return plan_json(plan_to_dict(plan, include_cost_map=include_map)).encode(), plan.planning_time_s
+    doc = plan_to_dict(plan, include_cost_map=include_map, warnings=warnings)
+    return plan_json(doc).encode(), plan.planning_time_s
 
 
 def worker_main(conn) -> None:
     """The loop of a worker process (a multiprocessing target)."""
-    from stiffmill.core.errors import PlanningError
+    from stiffmill.aml.errors import AmlError
+    from stiffmill.core.errors import InputError, PlanningError
     from stiffmill.core.planning.trrt import die_with_parent
 
     die_with_parent()
@@ -61,16 +99,21 @@ def worker_main(conn) -> None:
             return
         if msg[0] == "stop":
             return
-        _, rid, payload, encoding, options = msg
+        _, rid, payload, encoding, options, workdir, max_states = msg
         t0 = time.perf_counter()
         try:
             doc, seconds = plan_request(payload, encoding, options,
-                                        lambda stage, fraction: conn.send(("progress", rid, stage, fraction)))
+                                        lambda stage, fraction: conn.send(("progress", rid, stage, fraction)),
+                                        workdir, max_states)
             conn.send(("done", rid, doc, seconds, time.perf_counter() - t0))
         except ServiceError as exc:
             conn.send(("error", rid, exc.code, exc.message, exc.details))
+        except AmlError as exc:
+            conn.send(("error", rid, "BAD_REQUEST", str(exc), {"problems": [str(p) for p in exc.problems]}))
+        except InputError as exc:
+            conn.send(("error", rid, "BAD_REQUEST", str(exc), {"field": str(exc.field)}))
         except PlanningError as exc:
             conn.send(("error", rid, "UNREACHABLE", str(exc), planning_error_details(exc)))
         except Exception as exc:  # a bug must answer INTERNAL, not kill the worker
             conn.send(("error", rid, "INTERNAL", f"{type(exc).__name__}: {exc}",
-                       {"traceback": traceback.format_exc(limit=5), "pid": os.getpid()}))
+                       {"traceback": traceback.format_exc(limit=8), "pid": os.getpid()}))

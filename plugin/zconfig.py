@@ -12,13 +12,21 @@ from pathlib import Path
 
 from stiffmill.core.errors import InputError
 
-__all__ = ["DEFAULT_ENDPOINT", "zenoh_config", "check_loopback"]
+__all__ = ["DEFAULT_ENDPOINT", "zenoh_config", "check_loopback", "client_config_like", "connect_endpoints"]
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
 
 def check_loopback(endpoint: str) -> str:
-    """``endpoint`` if it names a loopback address (127.0.0.0/8, ::1, localhost), else an InputError."""
+    """``endpoint`` if it names a loopback address (127.0.0.0/8, ::1, localhost), else an InputError.
+
+    Endpoints with Zenoh metadata or configuration (``?...``, ``#...``: interfaces, bind addresses) are
+    refused too; a user's own ``--config`` file can say anything.
+    """
+    if not isinstance(endpoint, str) or "?" in endpoint or "#" in endpoint or any(c.isspace() for c in endpoint):
+        raise InputError("endpoint", endpoint, "must be a plain loopback endpoint such as tcp/127.0.0.1:7447 (no "
+                                               "metadata or configuration after ? or #; give your own --config file "
+                                               "for those)")
     try:
         proto, rest = endpoint.split("/", 1)
         host = rest.rsplit(":", 1)[0].strip("[]")
@@ -56,4 +64,30 @@ def zenoh_config(mode: str = "peer", listen=(), connect=(), config_file: str | P
         return cfg
     doc = {"mode": mode, "listen": {"endpoints": list(listen)}, "connect": {"endpoints": list(connect)},
            "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}}}
+    return zenoh.Config.from_json5(json.dumps(doc))
+
+
+def connect_endpoints(cfg) -> list[str]:
+    """The endpoints a zenoh.Config connects to (a list, also when the file gives them per mode)."""
+    eps = json.loads(cfg.get_json("connect/endpoints"))
+    if isinstance(eps, dict):  # {router: [...], peer: [...], client: [...]}
+        mode = json.loads(cfg.get_json("mode"))
+        eps = eps.get(mode, [])
+    return [str(e) for e in eps or []]
+
+
+def client_config_like(cfg):
+    """A client-mode zenoh.Config with the connect endpoints (and everything else) of ``cfg``, no listener.
+
+    The planner service uses it to see and reach the services behind the router it connects to: peers that
+    meet only at a router do not see each other with gossip scouting off (shared/reference/zenoh.md). It
+    adds no endpoint: what ``cfg`` allows (loopback only, unless it is the user's own file) stays so.
+    """
+    import zenoh
+
+    doc = json.loads(str(cfg))
+    doc.pop("id", None)  # a second session needs its own Zenoh id
+    doc["mode"] = "client"
+    doc["listen"] = dict(doc.get("listen") or {}, endpoints=[])
+    doc["connect"] = dict(doc.get("connect") or {}, endpoints=connect_endpoints(cfg))
     return zenoh.Config.from_json5(json.dumps(doc))

@@ -1,8 +1,15 @@
 """The command line as a user runs it: a real process."""
 from __future__ import annotations
 
+import shutil
+import socket
 import subprocess
 import sys
+from pathlib import Path
+
+import pytest
+
+PROJECT = Path(__file__).resolve().parents[2] / "examples" / "square" / "square.aml"
 
 
 def _run(*args, timeout=120):
@@ -41,9 +48,18 @@ def test_plan_writes_outputs_all_or_nothing(square_path, tmp_path):
     assert r.returncode == 0, r.stderr
     assert "best constant heading" in r.stdout or "constant heading" in r.stdout
     doc = json.loads((out / "plan.json").read_text())
-    assert doc["summary"]["objective"] == "mean" and doc["summary"]["valid_motion"] is True
+    assert doc["summary"]["valid_motion"] is True
     assert doc["summary"]["compliance_units"] == "N.mm/deg" and doc["summary"]["force_model"] == "mechanistic"
     assert doc["summary"]["improvement_against"] == "constant_heading"
+    # --objective reached the planner: the path is the one the library plans for "mean", not for "max"
+    from stiffmill.adapters.task_files import load_task
+    from stiffmill.core.planning import PlanOptions, plan_task
+
+    tf = load_task(square_path)
+    mean = plan_task(tf.task, tf.configuration, PlanOptions(objective="mean")).path
+    worst = plan_task(tf.task, tf.configuration, PlanOptions(objective="max")).path
+    assert doc["summary"]["mean_deviation_mm"] == pytest.approx(mean.mean_deviation_mm, rel=1e-9)
+    assert mean.mean_deviation_mm != pytest.approx(worst.mean_deviation_mm, rel=1e-6)
     rows = (out / "joints.csv").read_text().splitlines()
     assert len(rows) == len(doc["rmp_path"]) + 1 and rows[0].startswith("k,dalpha_deg,A1_deg")
     before = (out / "plan.json").read_bytes()
@@ -60,8 +76,6 @@ def test_plan_writes_outputs_all_or_nothing(square_path, tmp_path):
 
 
 def test_write_outputs_is_all_or_nothing(tmp_path):
-    import pytest
-
     from stiffmill.adapters.outputs import write_outputs
     from stiffmill.core.errors import InputError
 
@@ -76,8 +90,6 @@ def test_plan_an_aml_project_end_to_end(tmp_path):
     """stiffmill plan on the bundled AML project: all outputs, and the KRL poses are the plan's TCP frames."""
     import json
     import re
-    from pathlib import Path
-
     import numpy as np
 
     from stiffmill.adapters.krl import parse_e6pos
@@ -111,8 +123,6 @@ def test_plan_an_aml_project_end_to_end(tmp_path):
 
 
 def test_inspect_command(tmp_path):
-    from pathlib import Path
-
     project = Path(__file__).resolve().parents[2] / "examples" / "square" / "square.aml"
     r = _run("inspect", str(project))
     assert r.returncode == 0 and "milling task: Paper square" in r.stdout
@@ -123,8 +133,6 @@ def test_inspect_command(tmp_path):
 
 
 def test_plan_a_zipped_project(tmp_path):
-    from pathlib import Path
-
     from stiffmill.plugin.protocol import zip_project
 
     project = Path(__file__).resolve().parents[2] / "examples" / "square" / "square.aml"
@@ -137,3 +145,75 @@ def test_plan_a_zipped_project(tmp_path):
     bad.write_bytes(b"PK\x03\x04 not really a zip")
     r = _run("plan", str(bad), "--out", str(tmp_path / "out2"))
     assert r.returncode == 2 and "not a zip archive" in r.stderr
+    assert "BAD_REQUEST" not in r.stderr and r.stderr.count("\n") == 1  # the CLI's error, not the service's
+    big = tmp_path / "big.zip"
+    with open(big, "wb") as f:
+        f.truncate(64 * 1024 * 1024 + 1)  # sparse: refused by its size, never read
+    r = _run("plan", str(big), "--out", str(tmp_path / "out3"))
+    assert r.returncode == 2 and "over the 67108864 byte limit" in r.stderr and r.stderr.count("\n") == 1
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_request_on_a_broken_project_fails_locally_as_plan_does(tmp_path):
+    """No service runs at the endpoint: the broken project is found before any connection is tried."""
+    from stiffmill.plugin.protocol import zip_project
+
+    nowhere = f"tcp/127.0.0.1:{_free_port()}"
+    copy = tmp_path / "p"
+    shutil.copytree(PROJECT.parent, copy)
+    amlx = tmp_path / "p.amlx"
+    amlx.write_bytes(zip_project(copy / "square.aml"))
+    (copy / "square_workpiece.stl").unlink()
+    corrupt = tmp_path / "c.amlx"
+    data = amlx.read_bytes()
+    i = data.index(b"square_workpiece.stl") + 60
+    corrupt.write_bytes(data[:i] + bytes([data[i] ^ 0xFF]) + data[i + 1:])
+    for project, expect in ((copy / "square.aml", "square_workpiece.stl, which does not exist"),
+                            (corrupt, "c.amlx: ")):
+        plan = _run("plan", str(project), "--out", str(tmp_path / "o1"))
+        req = _run("request", str(project), "--out", str(tmp_path / "o2"), "--connect", nowhere)
+        assert plan.returncode == req.returncode == 2, (plan.stderr, req.stderr)
+        assert expect in plan.stderr and plan.stderr.count("\n") == 1
+        assert req.stderr == plan.stderr
+    assert not (tmp_path / "o2").exists()
+
+
+def test_request_without_a_service_exits_3(tmp_path):
+    out = tmp_path / "out"
+    r = _run("request", str(PROJECT), "--out", str(out), "--connect", f"tcp/127.0.0.1:{_free_port()}", timeout=60)
+    assert r.returncode == 3 and "cannot reach the planner service" in r.stderr and r.stderr.count("\n") == 1
+    assert not out.exists()
+
+
+def test_request_help_documents_its_exit_codes():
+    r = _run("request", "--help")
+    assert r.returncode == 0
+    text = " ".join(r.stdout.split())
+    assert "0 the plan was written" in text and "2 bad input" in text and "3 service error" in text
+
+
+def test_import_warnings_are_shown_and_recorded_in_plan_json(tmp_path):
+    import json
+    import shutil
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[2] / "examples" / "square"
+    for f in src.iterdir():
+        if f.suffix in (".aml", ".stl", ".urdf", ".xml"):
+            shutil.copy(f, tmp_path / f.name)
+    aml = tmp_path / "square.aml"
+    text = aml.read_text()
+    # an attribute the importer does not know, next to a known one: a warning, not an error
+    text = text.replace('<Attribute Name="ToolDiameter"', '<Attribute Name="Coolant" AttributeDataType="xs:string">'
+                        '<Value>flood</Value></Attribute><Attribute Name="ToolDiameter"', 1)
+    aml.write_text(text)
+    r = _run("plan", str(aml), "--out", str(tmp_path / "out"))
+    assert r.returncode == 0, r.stderr
+    assert "stiffmill: warning:" in r.stderr and "Coolant" in r.stderr
+    doc = json.loads((tmp_path / "out" / "plan.json").read_text())
+    assert any("Coolant" in w for w in doc["warnings"])

@@ -1,12 +1,15 @@
 """The planner service with real processes and real Zenoh sessions on 127.0.0.1 only."""
 from __future__ import annotations
 
+import fcntl
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -21,6 +24,8 @@ from stiffmill.plugin.zconfig import zenoh_config
 REPO = Path(__file__).resolve().parents[2]
 PROJECT = REPO / "examples" / "square" / "square.aml"
 LONG = {"planner": "trrt", "trrt_restarts": 200, "time_limit_s": 60.0}  # many T-RRT runs: tens of seconds
+LONG5 = dict(LONG, dalpha_step_deg=5)  # the same on the coarse grid (29,273 states)
+TASK = REPO / "examples" / "square" / "task.json"  # names the bundled robot: it can be sent as JSON
 
 
 def _free_port() -> int:
@@ -30,11 +35,12 @@ def _free_port() -> int:
 
 
 class Service:
-    def __init__(self, workers: int, queue: int = 4):
+    def __init__(self, workers: int, queue: int = 4, extra=(), env=None):
         self.endpoint = f"tcp/127.0.0.1:{_free_port()}"
         self.proc = subprocess.Popen([sys.executable, "-m", "stiffmill.plugin.cli", "serve", "--listen", self.endpoint,
-                                      "--workers", str(workers), "--queue", str(queue)],
-                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                                      "--workers", str(workers), "--queue", str(queue), *extra],
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                     env=None if env is None else dict(os.environ, **env))
         self.client = None
         deadline = time.monotonic() + 60
         cfg = lambda: zenoh_config("client", [], [self.endpoint])  # noqa: E731
@@ -71,6 +77,36 @@ def service():
     assert svc.stop() == 0
 
 
+@pytest.fixture(scope="module")
+def single(tmp_path_factory):
+    """One worker, a queue of one, at most 29,273 grid states a request (the 5 deg grid of the example), its
+    temporary folder in a folder of its own where a dead service's and a live service's folders already are."""
+    base = tmp_path_factory.mktemp("tmp")
+    dead = base / "stiffmill-svc-dead0000-x"
+    (dead / "0123456789ab").mkdir(parents=True)
+    (dead / "0123456789ab" / "square.aml").write_text("<left behind by a killed worker/>")
+    (dead / ".lock").touch()  # nobody holds its lock: its service is gone
+    live = base / "stiffmill-svc-live0000-x"
+    live.mkdir()
+    held = os.open(live / ".lock", os.O_RDWR | os.O_CREAT)
+    fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)  # a service still running holds it
+    svc = Service(workers=1, queue=1, extra=["--max-states", "29273"], env={"TMPDIR": str(base)})
+    svc.base, svc.dead, svc.live = base, dead, live
+    yield svc
+    try:
+        assert svc.stop() == 0
+    finally:
+        os.close(held)
+
+
+def _service_root(worker_id: str, base=None) -> Path:
+    """The temporary folder of the service that runs ``worker_id`` (``stiffmill-svc-<instance>-*``)."""
+    instance = worker_id.rsplit("-", 1)[0]
+    roots = list(Path(base or tempfile.gettempdir()).glob(f"stiffmill-svc-{instance}-*"))
+    assert len(roots) == 1, roots
+    return roots[0]
+
+
 def test_plan_over_zenoh_equals_the_local_plan(service):
     from stiffmill.adapters.plan_json import plan_to_dict
     from stiffmill.aml.ppr import import_aml
@@ -81,7 +117,7 @@ def test_plan_over_zenoh_equals_the_local_plan(service):
     local = json.loads(json.dumps(plan_to_dict(plan_task(imp.task, imp.configuration, PlanOptions(seed=1)))))
     for key in ("rmp_path", "joint_path_deg", "tcp_frames", "tcp_deviation_mm", "configuration", "baseline_path"):
         assert doc[key] == local[key], key
-    for key in ("max_deviation_mm", "mean_deviation_mm", "mechanical_work", "planner", "seed", "improvement_pct"):
+    for key in ("max_deviation_mm", "mean_deviation_mm", "mechanical_work", "improvement_pct"):
         assert doc["summary"][key] == local["summary"][key], key
     assert meta["worker"] in service.client.workers()
     assert meta["service_time_s"] >= meta["planning_time_s"] > 0
@@ -95,13 +131,15 @@ def test_options_carry_the_compliance_reading_and_the_objective(service):
 
     doc, _ = service.client.plan_file(PROJECT, {"compliance_units": "N.m/deg", "objective": "contour"}, timeout_s=60)
     sm = doc["summary"]
-    assert (sm["compliance_units"], sm["objective"], sm["force_model"]) == ("N.m/deg", "contour", "mechanistic")
     imp = import_aml(PROJECT)
     res = imp.task.resource
     task = replace(imp.task, resource=replace(res, compliance=res.compliance.with_units("N.m/deg")))
     local = plan_task(task, imp.configuration, PlanOptions(objective="contour"))
     assert sm["mean_deviation_mm"] == pytest.approx(local.path.mean_deviation_mm, rel=1e-12)
     assert sm["baselines"]["constant_heading"]["heading_deg"] == pytest.approx(local.constant_heading_deg)
+    # the match above says something only because the options change the plan: without them it differs
+    default = plan_task(imp.task, imp.configuration, PlanOptions())
+    assert sm["mean_deviation_mm"] != pytest.approx(default.path.mean_deviation_mm, rel=1e-6)
     with pytest.raises(ServiceError, match="compliance_units"):
         service.client.plan_file(PROJECT, {"compliance_units": "N.mm/grad"}, timeout_s=30)
 
@@ -110,14 +148,20 @@ def test_progress_messages_arrive(service):
     seen = []
     service.client.plan_file(PROJECT, {"objective": "mean"}, timeout_s=60, progress=seen.append)
     stages = [m["stage"] for m in seen]
-    for stage in ("cost_map", "planning", "evaluation"):
+    for stage in ("queued", "started", "cost_map", "planning", "evaluation"):
         assert stage in stages
+    assert stages.index("queued") < stages.index("started") < stages.index("cost_map")
     assert all(m["worker"] in service.client.workers() for m in seen)
 
 
 def test_bad_requests_get_their_codes_while_a_good_one_succeeds(service, tmp_path):
+    from stiffmill.plugin.protocol import ENCODING_ZIP, zip_project
+
     client = service.client
     no_task = b'<CAEXFile SchemaVersion="2.15" FileName="x"><InstanceHierarchy Name="I"/></CAEXFile>'
+    good_zip = zip_project(PROJECT)
+    i = good_zip.index(b"square_workpiece.stl") + 60
+    corrupt_zip = good_zip[:i] + bytes([good_zip[i] ^ 0xFF]) + good_zip[i + 1:]
 
     def good():
         return client.plan_file(PROJECT, {"planner": "dp"}, timeout_s=60)[0]["summary"]["valid_motion"]
@@ -135,6 +179,8 @@ def test_bad_requests_get_their_codes_while_a_good_one_succeeds(service, tmp_pat
         f_schema = pool.submit(bad, PROJECT.read_bytes(), ENCODING_AML, {"planner": "rrt-connect"})
         f_import = pool.submit(bad, no_task, ENCODING_AML, {})
         f_json = pool.submit(bad, b"{not json", ENCODING_JSON, {})
+        f_zip = pool.submit(bad, corrupt_zip, ENCODING_ZIP, {})
+        f_notzip = pool.submit(bad, b"PK\x03\x04 not really a zip", ENCODING_ZIP, {})
         assert f_good.result(90) is True
         code, msg = f_malformed.result(60)
         assert code == "BAD_REQUEST" and "not well-formed" in msg
@@ -144,11 +190,63 @@ def test_bad_requests_get_their_codes_while_a_good_one_succeeds(service, tmp_pat
         assert code == "BAD_REQUEST" and "holds no milling task" in msg
         code, msg = f_json.result(60)
         assert code == "BAD_REQUEST" and "not JSON" in msg
+        code, msg = f_zip.result(60)
+        assert code == "BAD_REQUEST" and re.search("corrupt zip archive|CRC mismatch|unpacks to", msg), msg
+        code, msg = f_notzip.result(60)
+        assert code == "BAD_REQUEST" and "not a zip archive" in msg
+        for f in (f_malformed, f_import, f_zip):  # no path of the server in what the client sees
+            assert tempfile.gettempdir() not in f.result()[1] and str(REPO) not in f.result()[1]
     assert len(client.workers()) == 2  # the service is unharmed
 
 
+def test_bad_grids_and_seeds_are_bad_requests_not_internal(service):
+    def ask(options):
+        t0 = time.monotonic()
+        try:
+            service.client.request(TASK.read_bytes(), ENCODING_JSON, options, timeout_s=30)
+        except ServiceError as exc:
+            return exc, time.monotonic() - t0
+        raise AssertionError(f"{options} was planned")
+
+    with ThreadPoolExecutor(4) as pool:
+        # 400 km of grid: the old service tried to allocate it; the limit answers before any grid is made
+        huge = pool.submit(ask, {"k_step": 1e-6, "dalpha_step_deg": 1e-5})
+        over = pool.submit(ask, {"k_step": 0.25, "dalpha_step_deg": 0.25})  # 1601 x 1441 states
+        k_odd = pool.submit(ask, {"k_step": 0.7})
+        a_odd = pool.submit(ask, {"dalpha_step_deg": 7})
+        seed = pool.submit(ask, {"seed": 2 ** 64})
+        exc, seconds = huge.result(60)
+        assert exc.code == "BAD_REQUEST" and "over this service's limit of 2,000,000" in exc.message and seconds < 20
+        exc, _ = over.result(60)
+        assert exc.code == "BAD_REQUEST" and exc.details["states"] == 2_307_041
+        assert exc.details["max_states"] == 2_000_000
+        exc, _ = k_odd.result(60)
+        assert exc.code == "BAD_REQUEST" and "k_step" in exc.message and "whole steps" in exc.message
+        exc, _ = a_odd.result(60)
+        assert exc.code == "BAD_REQUEST" and "dalpha_step_deg" in exc.message and "whole steps" in exc.message
+        exc, _ = seed.result(60)
+        assert exc.code == "BAD_REQUEST" and "options/seed" in exc.message
+    assert len(service.client.workers()) == 2
+
+
+def test_the_grid_bound_is_the_services_own(single):
+    doc, _ = single.client.request(TASK.read_bytes(), ENCODING_JSON, {"dalpha_step_deg": 5}, timeout_s=60)
+    assert doc["summary"]["max_deviation_mm"] > 0  # 401 x 73 = 29,273 states: at the limit, planned
+    with pytest.raises(ServiceError) as exc:  # the default 1 deg grid: 401 x 361 states
+        single.client.request(TASK.read_bytes(), ENCODING_JSON, {}, timeout_s=60)
+    assert exc.value.code == "BAD_REQUEST"
+    assert (exc.value.details["states"], exc.value.details["max_states"]) == (144_761, 29_273)
+
+
+def test_a_service_removes_the_folders_of_dead_services_at_start(single):
+    assert not single.dead.exists()
+    assert single.live.is_dir()  # its lock is held: left alone
+    own = _service_root(single.client.workers()[0], single.base)
+    assert (own / ".lock").is_file()
+
+
 def test_an_unreachable_task_reports_its_k_ranges(service):
-    task = json.loads((REPO / "examples" / "square" / "task.json").read_text())
+    task = json.loads(TASK.read_text())
     for e in task["product"]["edges"]:
         e["start_mm"][0] += 3000
         e["end_mm"][0] += 3000
@@ -158,12 +256,12 @@ def test_an_unreachable_task_reports_its_k_ranges(service):
     assert exc.value.details["k_ranges"][0]["reason"] == "UNREACHABLE"
 
 
-def _start_long(client, rid, seen):
+def _start_long(client, rid, seen, options=LONG):
     result = {}
 
     def run():
         try:
-            result["doc"] = client.plan_file(PROJECT, LONG, timeout_s=120, progress=seen.append, request_id=rid)
+            result["doc"] = client.plan_file(PROJECT, options, timeout_s=120, progress=seen.append, request_id=rid)
         except ServiceError as exc:
             result["error"] = exc
 
@@ -200,12 +298,25 @@ def test_a_worker_killed_mid_plan_answers_internal_and_is_replaced(service):
     seen = []
     t, result = _start_long(service.client, "kill-me-1", seen)
     msg = _wait_for(seen, "cost_map")
+    # the project was unpacked into a folder of the service (not of the worker) for this request
+    root = _service_root(msg["worker"])
+    folders = [d for d in root.iterdir() if d.is_dir()]
+    assert len(folders) == 1 and (folders[0] / "square.aml").is_file()
     os.kill(msg["pid"], signal.SIGKILL)
     t.join(30)
     assert not t.is_alive()
-    assert result["error"].code == "INTERNAL" and "replaced" in result["error"].message
-    docs = [service.client.plan_file(PROJECT, {"planner": "dp"}, timeout_s=60)[1]["worker"] for _ in range(3)]
-    assert len(docs) == 3
+    err = result["error"]
+    assert err.code == "INTERNAL" and "killed by signal SIGKILL" in err.message and "replaced" in err.message
+    assert err.details["signal"] == "SIGKILL" and err.details["exit_code"] == -signal.SIGKILL
+    assert not folders[0].exists()  # the service removed it although its worker never finished
+    # the worker slot has a new planning process: two requests at once (one per worker) show its new pid
+    new = []
+    with ThreadPoolExecutor(2) as pool:
+        docs = list(pool.map(lambda i: service.client.plan_file(PROJECT, {"planner": "dp"}, timeout_s=60,
+                                                               progress=new.append)[0], range(2)))
+    assert all(d["summary"]["valid_motion"] for d in docs)
+    pids = {m["pid"] for m in new if m["worker"] == msg["worker"]}
+    assert pids and msg["pid"] not in pids
 
 
 def test_two_workers_share_a_batch(service):
@@ -215,24 +326,50 @@ def test_two_workers_share_a_batch(service):
     assert len({m["worker"] for m in metas}) == 2
 
 
-def test_beyond_capacity_requests_get_busy():
-    svc = Service(workers=1, queue=1)
-    try:
-        seen = []
-        t1, r1 = _start_long(svc.client, "busy-1", seen)
-        _wait_for(seen, "queued")
-        t2, r2 = _start_long(svc.client, "busy-2", [])
-        time.sleep(0.5)
-        with pytest.raises(ServiceError) as exc:
-            svc.client.plan_file(PROJECT, {"planner": "dp"}, timeout_s=30)
-        assert exc.value.code == "BUSY"
-        for rid in ("busy-1", "busy-2"):
-            svc.client.cancel(rid)
-        t1.join(30)
-        t2.join(30)
-        assert r1["error"].code == r2["error"].code == "CANCELLED"
-    finally:
-        assert svc.stop() == 0
+def test_beyond_capacity_requests_get_busy(single):
+    seen1, seen2 = [], []
+    t1, r1 = _start_long(single.client, "busy-1", seen1, LONG5)
+    _wait_for(seen1, "started")
+    t2, r2 = _start_long(single.client, "busy-2", seen2, LONG5)
+    _wait_for(seen2, "queued")  # the one queue slot is taken
+    with pytest.raises(ServiceError) as exc:
+        single.client.request(TASK.read_bytes(), ENCODING_JSON, {"dalpha_step_deg": 5}, timeout_s=30)
+    assert exc.value.code == "BUSY"
+    for rid in ("busy-1", "busy-2"):
+        single.client.cancel(rid)
+    t1.join(30)
+    t2.join(30)
+    assert r1["error"].code == r2["error"].code == "CANCELLED"
+
+
+def test_a_request_id_already_in_use_is_refused(single):
+    seen = []
+    t, result = _start_long(single.client, "dup-1", seen, LONG5)
+    _wait_for(seen, "started")
+    with pytest.raises(ServiceError) as exc:
+        single.client.request(TASK.read_bytes(), ENCODING_JSON, {"dalpha_step_deg": 5}, timeout_s=30,
+                              request_id="dup-1")
+    assert exc.value.code == "BAD_REQUEST" and "already queued or running" in exc.value.message
+    assert t.is_alive() and "error" not in result  # the first one goes on
+    single.client.cancel("dup-1")
+    t.join(30)
+    assert result["error"].code == "CANCELLED"
+
+
+def test_timeout_counts_from_arrival_and_expired_queued_requests_are_dropped(single):
+    seen = []
+    t, result = _start_long(single.client, "hog-1", seen, LONG5)
+    _wait_for(seen, "started")
+    t0 = time.monotonic()
+    with pytest.raises(ServiceError) as exc:  # waits behind hog-1, which runs for tens of seconds
+        single.client.request(TASK.read_bytes(), ENCODING_JSON, {"dalpha_step_deg": 5, "timeout_s": 1.0},
+                              timeout_s=30)
+    waited = time.monotonic() - t0
+    assert exc.value.code == "TIMEOUT" and exc.value.details.get("queued") is True
+    assert 0.9 < waited < 4.0 and t.is_alive()  # dropped from the queue while hog-1 still runs
+    single.client.cancel("hog-1")
+    t.join(30)
+    assert result["error"].code == "CANCELLED"
 
 
 def test_a_request_over_its_timeout_answers_timeout(service):
@@ -241,6 +378,94 @@ def test_a_request_over_its_timeout_answers_timeout(service):
         service.client.plan_file(PROJECT, dict(LONG, timeout_s=1.0), timeout_s=60)
     assert exc.value.code == "TIMEOUT"
     assert time.monotonic() - t0 < 10
+
+
+def test_the_request_command_exit_codes(service, tmp_path):
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "stiffmill.plugin.cli", "request", *args, "--connect",
+                               service.endpoint, "--timeout", "60", "--dalpha-step-deg", "5"], capture_output=True,
+                              text=True, timeout=120)
+
+    out = tmp_path / "out"
+    r = run(str(PROJECT), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert len(json.loads((out / "plan.json").read_text())["cost_map"]["dalpha_deg"]) == 73  # the 5 deg grid
+    r = run(str(PROJECT), "--out", str(tmp_path / "o2"), "--time-limit", "5000")  # over the schema's 3600 s
+    assert r.returncode == 2 and "BAD_REQUEST" in r.stderr and "time_limit_s" in r.stderr
+    task = json.loads(TASK.read_text())
+    for e in task["product"]["edges"]:
+        e["start_mm"][0] += 3000
+        e["end_mm"][0] += 3000
+    far = tmp_path / "far.json"
+    far.write_text(json.dumps(task))
+    r = run(str(far), "--out", str(tmp_path / "o3"))
+    assert r.returncode == 3 and "UNREACHABLE" in r.stderr and r.stderr.count("\n") == 1
+    assert not (tmp_path / "o2").exists() and not (tmp_path / "o3").exists()
+
+
+class _FakeQuery:
+    def __init__(self):
+        self.errors, self.dropped = [], False
+
+    def reply_err(self, payload, encoding=None):
+        self.errors.append(json.loads(payload))
+
+    def drop(self):
+        self.dropped = True
+
+
+def _job(rid="req-internal-1"):
+    from stiffmill.plugin.service import _Job
+
+    return _Job(_FakeQuery(), rid, b"x", ENCODING_JSON, {}, time.monotonic(), 30.0)
+
+
+def test_an_internal_error_sends_the_request_id_and_logs_the_details(caplog):
+    """What a worker reports as INTERNAL (a traceback with server paths) reaches the log, not the client."""
+    import logging
+    import multiprocessing as mp
+
+    from stiffmill.plugin.service import PlannerService
+
+    svc = PlannerService(None, workers=1)
+    w = svc.workers[0]
+    parent, child = mp.Pipe()
+    w.conn = parent
+    job = _job()
+    trace = f'Traceback (most recent call last):\n  File "{REPO}/core/planning/dp.py", line 1\nZeroDivisionError'
+    child.send(("error", job.request_id, "INTERNAL", f"ZeroDivisionError: in {REPO}/core/planning/dp.py",
+                {"traceback": trace, "pid": 4242}))
+    with caplog.at_level(logging.ERROR, logger="stiffmill.plugin.service"):
+        w._wait(job)
+    (body,) = job.query.errors
+    assert body["code"] == "INTERNAL" and "req-internal-1" in body["message"]
+    assert body["details"]["request_id"] == "req-internal-1"
+    sent = json.dumps(body)
+    assert "Traceback" not in sent and "ZeroDivisionError" not in sent and str(REPO) not in sent
+    logged = caplog.text
+    assert "req-internal-1" in logged and "Traceback" in logged and "4242" in logged
+    parent.close()
+    child.close()
+
+
+def test_a_crashed_worker_is_reported_with_its_own_exit_code():
+    import multiprocessing as mp
+
+    from stiffmill.plugin.service import PlannerService
+
+    svc = PlannerService(None, workers=1)
+    w = svc.workers[0]
+    w.spawn = lambda: None  # no replacement process in this test
+    ctx = mp.get_context("fork")
+    parent, child = ctx.Pipe()
+    proc = ctx.Process(target=os._exit, args=(3,))  # a worker that dies on its own, with exit code 3
+    proc.start()
+    child.close()
+    w.proc, w.conn, w.pid = proc, parent, proc.pid
+    job = _job("crash-1")
+    w._wait(job)
+    (body,) = job.query.errors
+    assert body["code"] == "INTERNAL" and "exit code 3" in body["message"] and body["details"]["exit_code"] == 3
 
 
 class Router:
@@ -305,6 +530,54 @@ def test_workers_behind_a_router_and_a_retry_when_one_vanishes():
             if p.poll() is None:
                 p.send_signal(signal.SIGTERM)
                 p.wait(20)
+        assert router.stop() == 0
+
+
+def test_the_shared_key_reaches_a_service_with_room():
+    """8 queries at once on stiffmill/plan from a plain Zenoh client, two services of one worker (room for
+    5 each) behind a router: Zenoh routes them all to one service; none may come back BUSY."""
+    import zenoh
+
+    router = Router()
+    services = [_serve_via(router), _serve_via(router)]
+    watcher = session = None
+    try:
+        watcher = _client_via(router, 2)  # both services are up and known at the router
+        session = zenoh.open(zenoh_config("client", [], [router.endpoint]))
+        payload = TASK.read_bytes()
+
+        def ask(i):
+            att = json.dumps({"request_id": f"burst-{i}", "options": {"dalpha_step_deg": 5}})
+            out = []
+            for r in session.get("stiffmill/plan", payload=payload, encoding=zenoh.Encoding(ENCODING_JSON),
+                                 attachment=att, timeout=90):
+                if r.ok is not None:
+                    out.append(("OK", json.loads(r.ok.attachment.to_bytes())["worker"]))
+                else:
+                    out.append((json.loads(r.err.payload.to_bytes())["code"], None))
+            return out
+
+        start = threading.Barrier(8, timeout=30)
+        with ThreadPoolExecutor(8) as pool:
+            futures = [pool.submit(lambda i=i: (start.wait(), ask(i))[1]) for i in range(8)]
+            answers = [f.result(120) for f in futures]
+        assert all(len(a) == 1 for a in answers), answers
+        codes = [a[0][0] for a in answers]
+        assert codes == ["OK"] * 8, answers
+        services_used = {a[0][1].rsplit("-", 1)[0] for a in answers}
+        assert len(services_used) == 2, answers  # the burst was shared, through the shared key alone
+    finally:
+        if session is not None:
+            session.close()
+        if watcher is not None:
+            watcher.close()
+        for p in services:
+            p.send_signal(signal.SIGTERM)
+            try:
+                p.wait(20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(5)
         assert router.stop() == 0
 
 

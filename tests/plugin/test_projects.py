@@ -1,0 +1,168 @@
+"""The one project loader of the command line and the service: zip limits, paths, and clean errors."""
+from __future__ import annotations
+
+import io
+import re
+import shutil
+import struct
+import tempfile
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from stiffmill.core.errors import InputError
+from stiffmill.plugin import projects
+from stiffmill.plugin.projects import ENCODING_ZIP, ProjectLimits, extract_zip, load_project, zip_project
+
+REPO = Path(__file__).resolve().parents[2]
+PROJECT = REPO / "examples" / "square" / "square.aml"
+SMALL = ProjectLimits(max_bytes=1 << 20, max_members=4, max_entries=8, max_unzipped_bytes=1 << 20)
+
+
+def _zip(members: dict, method=zipfile.ZIP_DEFLATED) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", method) as zf:
+        for name, data in members.items():
+            zf.writestr(zipfile.ZipInfo(name), data, compress_type=method)
+    return buf.getvalue()
+
+
+def _understate(data: bytes, name: bytes, size: int) -> bytes:
+    """The zip with the uncompressed size of member ``name`` set to ``size`` in its local and central headers."""
+    b = bytearray(data)
+    i = b.find(b"PK\x03\x04")
+    while i >= 0:
+        n = struct.unpack_from("<H", b, i + 26)[0]
+        if bytes(b[i + 30:i + 30 + n]) == name:
+            struct.pack_into("<I", b, i + 22, size)
+        i = b.find(b"PK\x03\x04", i + 4)
+    j = b.find(b"PK\x01\x02")
+    while j >= 0:
+        n = struct.unpack_from("<H", b, j + 28)[0]
+        if bytes(b[j + 46:j + 46 + n]) == name:
+            struct.pack_into("<I", b, j + 24, size)
+        j = b.find(b"PK\x01\x02", j + 4)
+    return bytes(b)
+
+
+def test_a_member_whose_header_understates_its_size_stops_at_the_limit(tmp_path, monkeypatch):
+    real = 8 << 20  # 8 MiB of zeros, deflated to a few kB, under a header that says 100 bytes
+    data = _understate(_zip({"a.aml": b"<x/>", "big.stl": bytes(real)}), b"big.stl", 100)
+    assert zipfile.ZipFile(io.BytesIO(data)).getinfo("big.stl").file_size == 100
+    read = []
+    original = zipfile.ZipExtFile.read
+
+    def counting(self, n=-1):
+        out = original(self, n)
+        read.append(len(out))
+        return out
+
+    monkeypatch.setattr(zipfile.ZipExtFile, "read", counting)
+    with pytest.raises(InputError, match=r"'big.stl' unpacks to more than the 1048576 bytes .*header says 100"):
+        extract_zip(data, tmp_path, SMALL)
+    assert sum(read) <= SMALL.max_unzipped_bytes + 1 + 4  # stopped at the limit (+ the 4 bytes of a.aml)
+    assert (tmp_path / "big.stl").stat().st_size <= SMALL.max_unzipped_bytes
+    # under the default limits the same member unpacks whole, and its size is not the header's: a clean error,
+    # no BadZipFile
+    with pytest.raises(InputError, match=r"'big.stl' unpacks to 8388608 bytes, not the 100 its header says"):
+        load_project(data, ENCODING_ZIP)
+
+
+def test_too_many_members_or_entries_are_refused(tmp_path):
+    with pytest.raises(InputError, match="holds 5 files, more than 4"):
+        extract_zip(_zip({f"f{i}.stl": b"x" for i in range(5)}), tmp_path, SMALL)
+    dirs = _zip({f"d{i}/": b"" for i in range(9)})
+    with pytest.raises(InputError, match="holds 9 entries, more than 8"):
+        extract_zip(dirs, tmp_path, SMALL)
+    with pytest.raises(InputError, match="holds 65 files, more than 64"):
+        load_project(_zip({f"f{i}.stl": b"x" for i in range(65)}), ENCODING_ZIP)
+    assert list(tmp_path.iterdir()) == []  # refused before anything was written
+
+
+@pytest.mark.parametrize("name", ["../evil.txt", "/abs/evil.txt", "a/../../evil.txt", "..\\evil.txt",
+                                  "C:/evil.txt", "ok/../../evil.txt"])
+def test_member_paths_cannot_leave_the_project(tmp_path, name):
+    inside = tmp_path / "project"
+    inside.mkdir()
+    data = _zip({"fine.aml": b"<x/>", name: b"pwned"})
+    with pytest.raises(InputError, match="points outside the project"):
+        extract_zip(data, inside)
+    assert [p for p in tmp_path.rglob("*evil*")] == []
+    assert list(inside.iterdir()) == []  # all names are checked before the first member is written
+
+
+def test_an_oversize_file_is_refused_before_it_is_read(tmp_path, monkeypatch):
+    big = tmp_path / "big.amlx"
+    with open(big, "wb") as f:  # sparse: 64 MiB + 1 byte without writing them
+        f.truncate(projects.DEFAULT_LIMITS.max_bytes + 1)
+
+    def no(*a, **k):
+        raise AssertionError("the file was opened before its size was checked")
+
+    monkeypatch.setattr(projects, "open", no, raising=False)
+    monkeypatch.setattr(zipfile, "ZipFile", no)
+    monkeypatch.setattr(Path, "read_bytes", no)
+    monkeypatch.setattr(Path, "open", no)
+    for suffix in (".amlx", ".zip", ".json", ".aml"):
+        p = big.with_suffix(suffix)
+        if p != big:
+            big.rename(p)
+            big = p
+        with pytest.raises(InputError, match=r"is 67108865 bytes, over the 67108864 byte limit") as exc:
+            load_project(big)
+        assert "\n" not in str(exc.value)
+
+
+def test_a_corrupt_zip_is_an_input_error(tmp_path):
+    good = zip_project(PROJECT)
+    # a byte flipped inside a deflated member: the decompressor fails or the CRC does not match
+    i = good.index(b"square_workpiece.stl") + len(b"square_workpiece.stl") + 40
+    broken = good[:i] + bytes([good[i] ^ 0xFF]) + good[i + 1:]
+    with pytest.raises(InputError, match="corrupt zip archive|CRC mismatch|unpacks to"):
+        load_project(broken, ENCODING_ZIP)
+    stored = _zip({"a.aml": b"<x/>" * 10}, zipfile.ZIP_STORED)
+    j = stored.index(b"<x/>") + 3
+    with pytest.raises(InputError, match="'a.aml' is corrupt \\(CRC mismatch\\)"):
+        load_project(stored[:j] + b"!" + stored[j + 1:], ENCODING_ZIP)
+    with pytest.raises(InputError, match="is not a zip archive"):
+        load_project(good[: len(good) // 2], ENCODING_ZIP)  # cut short: no central directory
+    f = tmp_path / "cut.zip"
+    f.write_bytes(good[:-30])
+    with pytest.raises(InputError, match=f"^{re.escape(str(f))}: is not a zip archive"):
+        load_project(f)
+
+
+def test_messages_name_the_project_not_the_folder_it_was_unpacked_in(tmp_path):
+    src = tmp_path / "src"
+    shutil.copytree(PROJECT.parent, src)
+    (src / "square_workpiece.stl").unlink()
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        zf.write(src / "square.aml", "square.aml")
+        zf.write(src / "square_process.xml", "square_process.xml")
+        zf.write(src / "square_robot.urdf", "square_robot.urdf")
+    work = tmp_path / "work"
+    with pytest.raises(InputError) as exc:
+        load_project(buf.getvalue(), ENCODING_ZIP, workdir=work)
+    msg = str(exc.value)
+    assert msg.startswith("square.aml:") and "square_workpiece.stl, which does not exist" in msg
+    assert str(work) not in msg and tempfile.gettempdir() not in msg
+    amlx = tmp_path / "p.amlx"
+    amlx.write_bytes(buf.getvalue())
+    with pytest.raises(InputError) as exc:
+        load_project(amlx)
+    assert str(exc.value).startswith(f"{amlx}/square.aml:") and "stiffmill-project-" not in str(exc.value)
+
+
+def test_one_loader_reads_the_three_kinds_alike():
+    from stiffmill.aml.ppr import import_aml
+
+    imp = import_aml(PROJECT)
+    zipped = load_project(zip_project(PROJECT), ENCODING_ZIP)
+    direct = load_project(PROJECT)
+    assert zipped[1] == direct[1] == imp.configuration
+    assert zipped[0].product.k_max == direct[0].product.k_max == imp.task.product.k_max
+    assert zipped[0].process.force_product_n.tolist() == imp.task.process.force_product_n.tolist()
+    task, cfg = load_project(REPO / "examples" / "square" / "task.json")
+    assert task.product.k_max == imp.task.product.k_max
