@@ -26,10 +26,13 @@ def test_plan_and_baseline(dp_plan):
     assert b.stops == ((100.0, 0.0, -90.0), (200.0, 0.0, -90.0), (300.0, 0.0, -90.0))
     assert np.all(b.dalpha[np.r_[True, np.diff(b.k) > 0]] == 0)
     assert p.mean_deviation_mm < b.mean_deviation_mm and p.max_deviation_mm < b.max_deviation_mm
-    imp = dp_plan.improvement_over("delta_alpha_zero")
-    assert imp["mean_deviation"] == pytest.approx((1 - p.mean_deviation_mm / b.mean_deviation_mm) * 100)
+    from stiffmill.core.planning.plan import improvement_pct
+
+    assert improvement_pct(2.0, 1.5) == pytest.approx(25.0) and np.isnan(improvement_pct(0.0, 1.0))
+    # the headline is against the best constant heading, a stronger reference than delta-alpha = 0 here
     c = dp_plan.baselines["constant_heading"]
-    assert dp_plan.improvement["mean_deviation"] == pytest.approx((1 - p.mean_deviation_mm / c.mean_deviation_mm) * 100)
+    assert b.mean_deviation_mm > c.mean_deviation_mm > p.mean_deviation_mm
+    assert dp_plan.improvement_over("delta_alpha_zero")["mean_deviation"] > dp_plan.improvement["mean_deviation"] > 0
     # the nominal TCP frames are where FK puts the tool
     from stiffmill.core.robot import tcp_pose
 
