@@ -14,6 +14,8 @@ import numpy as np
 
 from stiffmill.core.frames import euler_zyx_from_matrix
 
+from .units import mm_to_m, rad_to_deg
+
 __all__ = ["krl_program", "frame_text", "e6pos_text", "parse_e6pos", "turn_bits_deg"]
 
 
@@ -25,7 +27,7 @@ def _name(s: str) -> str:
 def frame_text(t_mm: np.ndarray) -> str:
     """A KRL FRAME aggregate {X, Y, Z, A, B, C} (mm, deg) of a (4, 4) transform in mm."""
     t = np.asarray(t_mm, dtype=float)
-    a, b, c = np.degrees(euler_zyx_from_matrix(t[:3, :3]))
+    a, b, c = rad_to_deg(euler_zyx_from_matrix(t[:3, :3]))
     x, y, z = t[:3, 3]
     return f"{{X {x:.4f},Y {y:.4f},Z {z:.4f},A {a:.4f},B {b:.4f},C {c:.4f}}}"
 
@@ -59,7 +61,7 @@ def krl_program(doc: dict, name: str = "stiffmill", approach_mm: float = 50.0, p
     up_end[:3, 3] -= tool_axis[-1] * approach_mm
     stop_idx = {i for i in range(1, k.size) if k[i] == k[i - 1]}
     stop_idx |= {i - 1 for i in stop_idx}
-    feed = doc["task"]["process"]["feed_rate_mm_s"] / 1e3
+    feed = float(mm_to_m(doc["task"]["process"]["feed_rate_mm_s"]))
     sm = doc["summary"]
     head = [
         f"; stiffmill plan of {doc['task'].get('name') or 'a milling task'}",

@@ -16,6 +16,7 @@ from stiffmill.core.compliance import COEFFICIENT_NAMES
 from stiffmill.core.force import MATERIALS
 from stiffmill.core.frames import rpy_from_matrix
 from stiffmill.core.task import MillingTask
+from stiffmill.adapters.units import m_s_to_mm_min, m_to_mm, rad_to_deg
 
 from .caex import CAEX3_NS
 from .process_xml import write_process_xml
@@ -70,9 +71,9 @@ class _Writer:
 
     def frame(self, parent, name, t):
         a = self.attr(parent, name)
-        for k, x in zip(("x", "y", "z"), np.asarray(t)[:3, 3] * 1e3):
+        for k, x in zip(("x", "y", "z"), m_to_mm(np.asarray(t)[:3, 3])):
             self.attr(a, k, x, "mm")
-        for k, x in zip(("rx", "ry", "rz"), np.degrees(rpy_from_matrix(np.asarray(t)[:3, :3]))):
+        for k, x in zip(("rx", "ry", "rz"), rad_to_deg(rpy_from_matrix(np.asarray(t)[:3, :3]))):
             self.attr(a, k, x, "deg")
         return a
 
@@ -143,8 +144,8 @@ def aml_document(task: MillingTask, configuration: int, file_name: str, files: d
         name = e.name or f"Edge{i + 1}"
         x = w.sub(wp, "InternalElement", Name=name, ID=w.id("Workpiece", name, str(i)))
         w.attr(x, "Sequence", i + 1)
-        w.vec(x, "StartPoint", e.start * 1e3, "mm")
-        w.vec(x, "EndPoint", e.end * 1e3, "mm")
+        w.vec(x, "StartPoint", m_to_mm(e.start), "mm")
+        w.vec(x, "EndPoint", m_to_mm(e.end), "mm")
         w.vec(x, "FeedDirection", e.feed_dir)
         w.vec(x, "ToolDirection", e.tool_dir)
         if e.allow_upward_tool:
@@ -160,12 +161,12 @@ def aml_document(task: MillingTask, configuration: int, file_name: str, files: d
     pe = w.sub(cell, "InternalElement", Name="Milling", ID=w.id("Milling"))
     if "process" not in files:
         w.attr(pe, "SpindleSpeed", c.spindle_speed_rpm, "1/min")
-        w.attr(pe, "FeedRate", c.feed_rate_m_s * 6e4, "mm/min")
-        w.attr(pe, "DepthOfCut", c.depth_of_cut_m * 1e3, "mm")
+        w.attr(pe, "FeedRate", m_s_to_mm_min(c.feed_rate_m_s), "mm/min")
+        w.attr(pe, "DepthOfCut", m_to_mm(c.depth_of_cut_m), "mm")
         w.attr(pe, "NrToolTeeth", c.teeth)
-    w.attr(pe, "ToolDiameter", c.tool_diameter_m * 1e3, "mm")
+    w.attr(pe, "ToolDiameter", m_to_mm(c.tool_diameter_m), "mm")
     if c.width_of_cut_m != c.tool_diameter_m:
-        w.attr(pe, "WidthOfCut", c.width_of_cut_m * 1e3, "mm")
+        w.attr(pe, "WidthOfCut", m_to_mm(c.width_of_cut_m), "mm")
     w.attr(pe, "MillingMode", c.milling_mode, dtype="xs:string")
     w.attr(pe, "SpindleDirection", c.spindle_direction, dtype="xs:string")
     w.attr(pe, "ForceModel", proc.force_model, dtype="xs:string")
@@ -184,7 +185,7 @@ def aml_document(task: MillingTask, configuration: int, file_name: str, files: d
         for axis in ("x", "y", "z", "A", "B", "C"):
             fc = getattr(proc.frame_constraints, axis)
             ang = axis in "ABC"
-            conv = np.degrees if ang else (lambda v: v * 1e3)
+            conv = rad_to_deg if ang else m_to_mm
             a = w.attr(pfc, f"{axis.upper()}_FrameConstraint", unit="deg" if ang else "mm",
                        lo=None if fc.minimum is None else conv(fc.minimum), hi=None if fc.maximum is None else conv(fc.maximum))
             w.attr(a, "Type", fc.kind, dtype="xs:string")
@@ -204,8 +205,8 @@ def aml_document(task: MillingTask, configuration: int, file_name: str, files: d
     w.attr(re_, "FlangeLink", "tool0", dtype="xs:string")
     o = w.attr(re_, "OPW")
     for n in ("a1", "a2", "b", "c1", "c2", "c3", "c4"):
-        w.attr(o, n, getattr(rob.opw, n) * 1e3, "mm")
-    w.vec(o, "Offsets", np.degrees(rob.opw.offsets), "deg", keys=tuple(f"A{i}" for i in range(1, 7)))
+        w.attr(o, n, m_to_mm(getattr(rob.opw, n)), "mm")
+    w.vec(o, "Offsets", rad_to_deg(rob.opw.offsets), "deg", keys=tuple(f"A{i}" for i in range(1, 7)))
     w.vec(o, "Signs", rob.opw.signs, keys=tuple(f"A{i}" for i in range(1, 7)))
     mt = w.attr(re_, "MassTable")
     masses = rob.masses
@@ -213,16 +214,16 @@ def aml_document(task: MillingTask, configuration: int, file_name: str, files: d
         ln = w.attr(mt, jn)
         w.attr(ln, "Mass", masses.masses_kg[j], "kg")
         if masses.table_com_m is not None:  # the table as given, in its frames (e.g. seed Table A1)
-            w.vec(ln, "CenterOfMass", masses.table_com_m[j] * 1e3, "mm")
+            w.vec(ln, "CenterOfMass", m_to_mm(masses.table_com_m[j]), "mm")
             w.frame(ln, "Frame", masses.table_frames[j])
         else:  # in the joint (URDF link) frame
-            w.vec(ln, "CenterOfMass", masses.com_m[j] * 1e3, "mm")
+            w.vec(ln, "CenterOfMass", m_to_mm(masses.com_m[j]), "mm")
     if res.counterbalance is not None:
         cb = w.attr(re_, "Counterbalance")
         w.attr(cb, "Source", res.counterbalance.source, dtype="xs:string")
         for i, (a, t) in enumerate(zip(res.counterbalance.angles_rad, res.counterbalance.torques_nm)):
             pt = w.attr(cb, f"P{i + 1}")
-            w.attr(pt, "A2", np.degrees(a), "deg")
+            w.attr(pt, "A2", rad_to_deg(a), "deg")
             w.attr(pt, "Torque", t, "N.m")
     comp = res.compliance
     ca = w.attr(re_, "JointCompliance")
@@ -240,7 +241,7 @@ def aml_document(task: MillingTask, configuration: int, file_name: str, files: d
     te = w.sub(re_, "InternalElement", Name=tool.name, ID=w.id("Robot", "Tool"))
     w.frame(te, "FlangeToTCP", tool.flange_to_tcp)
     w.attr(te, "Mass", tool.mass_kg, "kg")
-    w.vec(te, "CenterOfMass", tool.com_m * 1e3, "mm")
+    w.vec(te, "CenterOfMass", m_to_mm(tool.com_m), "mm")
     w.sub(te, "RoleRequirements", RefBaseRoleClassPath=ROLE_TOOL)
     w.sub(re_, "RoleRequirements", RefBaseRoleClassPath=ROLE_ROBOT)
 
@@ -266,18 +267,18 @@ def export_aml(task: MillingTask, configuration: int, out_dir: str | Path, name:
     refs = {"urdf": urdf_name}
     if task.product.workpiece is not None:
         wpc = task.product.workpiece
-        files[f"{name}_workpiece.stl"] = write_stl(wpc.vertices * 1e3, wpc.triangles, wpc.name)
+        files[f"{name}_workpiece.stl"] = write_stl(m_to_mm(wpc.vertices), wpc.triangles, wpc.name)
         refs["geometry"] = f"{name}_workpiece.stl"
     if process_file:
         c = task.process.cutting
         fc = task.process.frame_constraints
-        params = {"SpindleSpeed": (c.spindle_speed_rpm, "1/min"), "FeedRate": (c.feed_rate_m_s * 6e4, "mm/min"),
-                  "DeepCut": (c.depth_of_cut_m * 1e3, "mm"), "NrToolTeeth": (c.teeth, None)}
+        params = {"SpindleSpeed": (c.spindle_speed_rpm, "1/min"), "FeedRate": (m_s_to_mm_min(c.feed_rate_m_s), "mm/min"),
+                  "DeepCut": (m_to_mm(c.depth_of_cut_m), "mm"), "NrToolTeeth": (c.teeth, None)}
         cons = {}
         for axis in ("x", "y", "z", "A", "B", "C"):
             f = getattr(fc, axis)
             ang = axis in "ABC"
-            conv = np.degrees if ang else (lambda v: v * 1e3)
+            conv = rad_to_deg if ang else m_to_mm
             cons[axis.upper()] = (f.kind, conv(f.value), None if f.minimum is None else conv(f.minimum),
                                   None if f.maximum is None else conv(f.maximum), "degree" if ang else "mm")
         files[f"{name}_process.xml"] = write_process_xml("Milling", params, cons)

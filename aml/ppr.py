@@ -63,7 +63,7 @@ from stiffmill.core.task import MillingTask
 from .caex import MAX_BYTES, Attr, CaexDocument, Element, Interface, parse_caex, read_xml
 from .errors import AmlError, Problem, Source, did_you_mean
 from .process_xml import read_process_xml
-from .units import quantity_of, to_si
+from stiffmill.adapters.units import n_mm2_to_pa, pa_to_n_mm2, quantity_of, to_si
 
 __all__ = ["ImportedTask", "import_aml", "milling_tasks", "resolve_ref", "ppr_links"]
 
@@ -475,7 +475,7 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict):
             table = None
         given = {n: r.number(cc, n, q, required=False) for n, q in
                  (("kc1_1", "stress"), ("mc", "none"), ("RadialRatio", "none"), ("AxialRatio", "none"))}
-        fallback = {"kc1_1": table and table.kc1_1_n_mm2 * 1e6, "mc": table and table.mc,
+        fallback = {"kc1_1": table and float(n_mm2_to_pa(table.kc1_1_n_mm2)), "mc": table and table.mc,
                     "RadialRatio": table and table.radial_ratio, "AxialRatio": table.axial_ratio if table else 0.0}
         values_cc = {}
         for n, v in given.items():
@@ -485,7 +485,8 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict):
                     r.fail(cc, f"attribute {n!r} is missing (and {mat_name!r} is not in the material table to take it from)")
             values_cc[n] = v
         if None not in values_cc.values():
-            coeffs = (values_cc["kc1_1"] / 1e6, values_cc["mc"], values_cc["RadialRatio"], values_cc["AxialRatio"])
+            coeffs = (float(pa_to_n_mm2(values_cc["kc1_1"])), values_cc["mc"], values_cc["RadialRatio"],
+                      values_cc["AxialRatio"])
     if r.problems:
         return None
     fcs = {}

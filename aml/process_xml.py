@@ -11,7 +11,7 @@ from pathlib import Path
 
 from .caex import read_xml
 from .errors import AmlError, Problem, Source, did_you_mean
-from .units import to_si
+from stiffmill.adapters.units import to_si
 
 __all__ = ["ProcessDescription", "read_process_xml", "write_process_xml", "PARAMETERS"]
 

@@ -47,26 +47,27 @@ def cmd_demo(args) -> int:
 
 
 def cmd_state(args) -> int:
+    from stiffmill.adapters.units import deg_to_rad, m_to_mm, rad_to_deg
     from stiffmill.core.cost import StateStatus, state_cost
 
     tf = _load(args.task, args.compliance_units)
     cfg = tf.configuration if args.configuration is None else args.configuration
-    s = state_cost(tf.task, args.k, np.radians(args.dalpha_deg), cfg, parts=True)
+    s = state_cost(tf.task, args.k, deg_to_rad(args.dalpha_deg), cfg, parts=True)
     status = StateStatus(int(s.status[0]))
     print(f"state k = {args.k:g}, delta-alpha = {args.dalpha_deg:g} deg, configuration {cfg}: {status.name}")
     if status is StateStatus.VALID:
-        print("  q (deg)       ", np.array2string(np.degrees(s.q[0]), precision=3, suppress_small=True))
+        print("  q (deg)       ", np.array2string(rad_to_deg(s.q[0]), precision=3, suppress_small=True))
         print("  force (N)     ", np.array2string(s.force_base_n[0], precision=2, suppress_small=True))
         print("  tau (N.m)     ", np.array2string(s.tau_nm[0], precision=2, suppress_small=True))
         print("  dq (mrad)     ", np.array2string(s.dq[0] * 1e3, precision=4, suppress_small=True))
-        print("  dx (mm)       ", np.array2string(s.deviation_m[0] * 1e3, precision=4, suppress_small=True))
+        print("  dx (mm)       ", np.array2string(m_to_mm(s.deviation_m[0]), precision=4, suppress_small=True))
         for name in ("offset", "weight", "process"):
-            v = getattr(s.parts, f"{name}_m")[0] * 1e3
+            v = m_to_mm(getattr(s.parts, f"{name}_m")[0])
             print(f"    {name + ' part':<12s}", np.array2string(v, precision=4, suppress_small=True),
                   f"|{np.linalg.norm(v):.4f}|")
-        d = s.deviation_product_m[0] * 1e3
+        d = m_to_mm(s.deviation_product_m[0])
         print(f"  in the part   feed {d[0]:.4f}, contour {d[1]:.4f}, depth {d[2]:.4f} mm")
-        print(f"  state cost    {s.cost_m[0] * 1e3:.4f} mm  (compliance read in {tf.task.resource.compliance.units}, "
+        print(f"  state cost    {m_to_mm(s.cost_m[0]):.4f} mm  (compliance read in {tf.task.resource.compliance.units}, "
               f"force model {tf.task.process.force_model})")
     return 0 if status is StateStatus.VALID else 3
 

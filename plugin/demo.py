@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stiffmill.adapters.units import deg_to_rad, m_s_to_m_min, m_to_mm, pa_to_n_mm2, rad_to_deg
 from stiffmill.core.cost import CostMap, cost_map
 from stiffmill.core.force import (cutting_speed_m_s, entry_angle_rad, feed_per_tooth_m, mean_chip_thickness_m,
                                   specific_cutting_force_n_m2)
@@ -40,7 +41,7 @@ def summarise_cost_map(task: MillingTask, configuration: int, k_step: float = 1.
     """
     k = task.product.k_grid(k_step)
     lo, hi = task.process.frame_constraints.dalpha_bounds
-    n_a = int(round((hi - lo) / np.radians(dalpha_step_deg))) + 1
+    n_a = int(round((hi - lo) / float(deg_to_rad(dalpha_step_deg)))) + 1
     a = np.linspace(lo, hi, n_a)
     t0 = time.perf_counter()
     cm = cost_map(task, k, a, configuration)
@@ -82,11 +83,11 @@ def format_summary(task: MillingTask, configuration: int, s: CostMapSummary) -> 
         f"task: {task.name or '(unnamed)'}",
         f"  product: {task.product.n} edges, l = {task.product.l:g}, k in [0, {task.product.k_max:g}]",
         f"  process: {p.material.name} (kc1.1 {p.material.kc1_1_n_mm2:g} N/mm^2, mc {p.material.mc:g}), "
-        f"n {c.spindle_speed_rpm:g} 1/min, V_f {c.feed_rate_m_s * 1e3:g} mm/s, a_p {c.depth_of_cut_m * 1e3:g} mm, "
-        f"a_e {c.width_of_cut_m * 1e3:g} mm, d {c.tool_diameter_m * 1e3:g} mm, z {c.teeth}",
-        f"    V_c {cutting_speed_m_s(c) * 60:.2f} m/min, f_z {feed_per_tooth_m(c) * 1e3:.4f} mm, "
-        f"dphi {np.degrees(entry_angle_rad(c)):.1f} deg, h_m {mean_chip_thickness_m(c) * 1e3:.4f} mm, "
-        f"K_c {specific_cutting_force_n_m2(p.material, mean_chip_thickness_m(c)) / 1e6:.0f} N/mm^2",
+        f"n {c.spindle_speed_rpm:g} 1/min, V_f {m_to_mm(c.feed_rate_m_s):g} mm/s, a_p {m_to_mm(c.depth_of_cut_m):g} mm, "
+        f"a_e {m_to_mm(c.width_of_cut_m):g} mm, d {m_to_mm(c.tool_diameter_m):g} mm, z {c.teeth}",
+        f"    V_c {m_s_to_m_min(cutting_speed_m_s(c)):.2f} m/min, f_z {m_to_mm(feed_per_tooth_m(c)):.4f} mm, "
+        f"dphi {rad_to_deg(entry_angle_rad(c)):.1f} deg, h_m {m_to_mm(mean_chip_thickness_m(c)):.4f} mm, "
+        f"K_c {pa_to_n_mm2(specific_cutting_force_n_m2(p.material, mean_chip_thickness_m(c))):.0f} N/mm^2",
         f"    {_force_line(p)}",
         f"  resource: {res.robot.name}, tool {res.tool.name}, compliance read in {res.compliance.units}, "
         f"configuration (KUKA Status) {configuration}",

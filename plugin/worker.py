@@ -15,6 +15,8 @@ import os
 import time
 import traceback
 
+from stiffmill.adapters.units import deg_to_rad, rad_to_deg
+
 __all__ = ["worker_main", "plan_request", "grid_states", "DEFAULT_MAX_STATES"]
 
 DEFAULT_MAX_STATES = 2_000_000
@@ -34,14 +36,14 @@ def grid_states(task, k_step: float, dalpha_step_deg: float) -> int:
     k_max = float(task.product.k_max)
     lo, hi = task.process.frame_constraints.dalpha_bounds
     nk = k_max / k_step
-    na = (hi - lo) / math.radians(dalpha_step_deg)
+    na = (hi - lo) / float(deg_to_rad(dalpha_step_deg))
     if not (math.isfinite(nk) and math.isfinite(na)) or nk > 1e15 or na > 1e15:
         return 2 ** 63  # beyond any limit
     if abs(nk - round(nk)) > 1e-9:
         raise InputError("options.k_step", k_step, f"does not divide n*l = {k_max:g} into whole steps")
     if hi > lo and (abs(na - round(na)) > 1e-6 or round(na) < 1):
         raise InputError("options.dalpha_step_deg", dalpha_step_deg,
-                         f"does not divide the delta-alpha range [{math.degrees(lo):g}, {math.degrees(hi):g}] deg "
+                         f"does not divide the delta-alpha range [{float(rad_to_deg(lo)):g}, {float(rad_to_deg(hi)):g}] deg "
                          "into whole steps")
     return (int(round(nk)) + 1) * (int(round(na)) + 1)
 
