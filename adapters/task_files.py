@@ -26,7 +26,7 @@ from stiffmill.core.task import MillingTask
 from .resource_files import load_resource
 from .units import deg_to_rad, mm_to_m, pose_from_xyz_mm_rpy_deg
 
-__all__ = ["TaskFile", "load_task", "task_from_dict", "task_from_text", "parse_task_json", "SCHEMA"]
+__all__ = ["LoadedTask", "load_task", "task_from_dict", "task_from_text", "parse_task_json", "SCHEMA"]
 
 SCHEMA = "stiffmill.task/1"
 
@@ -40,17 +40,22 @@ _EDGE_KEYS = {"start": "start_mm", "end": "end_mm", "tool_dir": "tool_dir", "fee
 
 
 @dataclass(frozen=True)
-class TaskFile:
-    """A task read from a file, with the options the file carries beyond the core task.
+class LoadedTask:
+    """A task read from a file -- a JSON task or an AML project -- with where it came from.
 
-    ``warnings``: what did not stop the import, one line each (an AML project's
-    :attr:`stiffmill.aml.ppr.ImportedTask.warnings`; none for a JSON task).
+    ``warnings``: what did not stop the import, one line each (``file:line: element path: message``);
+    ``files``: the files an AML project referenced, by role. The IK configuration is the task's own
+    (:attr:`MillingTask.configuration`); :attr:`configuration` reads it.
     """
 
     task: MillingTask
-    configuration: int
     source: str
     warnings: list = field(default_factory=list)
+    files: dict = field(default_factory=dict)
+
+    @property
+    def configuration(self) -> int:
+        return self.task.configuration
 
 
 # ---- JSON with positions -------------------------------------------------------------------------
@@ -307,7 +312,7 @@ def _cutting(proc: _Doc) -> CuttingParameters:
         raise proc.error(key, exc) from None
 
 
-def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = None) -> TaskFile:
+def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = None) -> LoadedTask:
     """Build a task from a parsed ``stiffmill.task/1`` document; errors name ``source``, the field and, for a
     document read by :func:`parse_task_json`, the line."""
     try:
@@ -374,14 +379,14 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
         cfg = resd.get("configuration", 2)
         if isinstance(cfg, bool) or not isinstance(cfg, int) or not 0 <= cfg <= 7:
             raise InputError(resd.field("configuration"), cfg, "must be a KUKA Status 0..7")
-        return TaskFile(MillingTask(product, process, resource, str(root.get("name", ""))), cfg, source)
+        return LoadedTask(MillingTask(product, process, resource, str(root.get("name", "")), cfg), source)
     except InputError as exc:
         if exc.field.startswith(source):
             raise
         raise InputError(f"{source}: {exc.field}", exc.value, exc.problem) from None
 
 
-def task_from_text(text: str, source: str = "<task>", base_dir: Path | None = None) -> TaskFile:
+def task_from_text(text: str, source: str = "<task>", base_dir: Path | None = None) -> LoadedTask:
     """A task from ``stiffmill.task/1`` JSON text; errors name ``source``, the line and the field."""
     try:
         data = parse_task_json(text)
@@ -393,7 +398,7 @@ def task_from_text(text: str, source: str = "<task>", base_dir: Path | None = No
     return task_from_dict(data, source, base_dir)
 
 
-def load_task(path: str | Path) -> TaskFile:
+def load_task(path: str | Path) -> LoadedTask:
     """Read a ``stiffmill.task/1`` JSON file."""
     p = Path(path)
     try:

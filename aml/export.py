@@ -254,9 +254,11 @@ def aml_document(task: MillingTask, configuration: int, file_name: str, files: d
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
 
-def export_aml(task: MillingTask, configuration: int, out_dir: str | Path, name: str = "project",
+def export_aml(task: MillingTask, configuration: int | None, out_dir: str | Path, name: str = "project",
                process_file: bool = True) -> Path:
-    """Write ``<name>.aml`` with its STL (if the product has a workpiece), URDF and process XML, all or nothing."""
+    """Write ``<name>.aml`` with its STL (if the product has a workpiece), URDF and process XML, all or nothing.
+
+    ``configuration`` (KUKA Status) replaces the task's own if given."""
     from stiffmill.adapters.outputs import write_outputs
     from stiffmill.adapters.stl import write_stl
     from stiffmill.adapters.urdf import kinematics_to_urdf
@@ -284,6 +286,6 @@ def export_aml(task: MillingTask, configuration: int, out_dir: str | Path, name:
         files[f"{name}_process.xml"] = write_process_xml("Milling", params, cons)
         refs["process"] = f"{name}_process.xml"
     aml_name = f"{name}.aml"
-    files[aml_name] = aml_document(task, configuration, aml_name, refs)
+    files[aml_name] = aml_document(task, task.configuration if configuration is None else configuration, aml_name, refs)
     write_outputs(files, out_dir)
     return Path(out_dir) / aml_name

@@ -34,7 +34,7 @@ written, in its unit (``DeepCut = 2000 mm: outside the plausible range 0.001..10
 (:class:`~stiffmill.core.force.CuttingParameters`, :class:`~stiffmill.core.product.ProductModel`). A tool
 pointing upward (world z > 0.1) needs ``AllowUpwardTool`` = true on the edge or the product.
 
-What does not stop the import is returned as warnings (:attr:`ImportedTask.warnings`, strings
+What does not stop the import is returned as warnings (:attr:`~stiffmill.adapters.task_files.LoadedTask.warnings`, strings
 ``file:line: element path: message``): the reader's (duplicate element or interface IDs, class paths that
 name no class, a SchemaVersion that does not match the content, link sides that name no interface),
 attributes of the product, its edges, the process, the robot and its tool that stiffmill does not read
@@ -43,7 +43,6 @@ process.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
@@ -63,9 +62,10 @@ from stiffmill.core.task import MillingTask
 from .caex import MAX_BYTES, Attr, CaexDocument, Element, Interface, parse_caex, read_xml
 from .errors import AmlError, Problem, Source, did_you_mean
 from .process_xml import read_process_xml
+from stiffmill.adapters.task_files import LoadedTask
 from stiffmill.adapters.units import n_mm2_to_pa, pa_to_n_mm2, quantity_of, to_si
 
-__all__ = ["ImportedTask", "import_aml", "milling_tasks", "resolve_ref", "ppr_links"]
+__all__ = ["import_aml", "milling_tasks", "resolve_ref", "ppr_links"]
 
 MILLING_EDGE_ROLE = "MillingEdge"
 PROCESS_ATTRS = {  # AML attribute -> (field, quantity)
@@ -96,18 +96,7 @@ TOOL_ATTRS = {"FlangeToTCP": _FRAME, "Mass": None, "CenterOfMass": _VEC}
 _TRUE, _FALSE = ("true", "1", "yes"), ("false", "0", "no")
 
 
-@dataclass(frozen=True)
-class ImportedTask:
-    """A task read from AML, with the configuration it asks for and the files it referenced.
 
-    ``warnings``: what does not stop the import, one line each, ``file:line: element path: message``.
-    """
-
-    task: MillingTask
-    configuration: int
-    source: str
-    files: dict = field(default_factory=dict)
-    warnings: list = field(default_factory=list)
 
 
 def resolve_ref(doc: CaexDocument, uri: str | None, where: str, line: int | None) -> Path:
@@ -627,7 +616,7 @@ def _is_robot(doc: CaexDocument, e: Element) -> bool:
     return any(_is_data_ref(doc, i, (".urdf",), ("urdf",)) for i in e.interfaces)
 
 
-def import_aml(path: str | Path, data: bytes | None = None) -> ImportedTask:
+def import_aml(path: str | Path, data: bytes | None = None) -> LoadedTask:
     """Import the milling task of an AML project: all of it, or an :class:`AmlError` listing what is wrong."""
     doc = parse_caex(path, data)
     found = milling_tasks(doc)
@@ -654,5 +643,5 @@ def import_aml(path: str | Path, data: bytes | None = None) -> ImportedTask:
         raise AmlError(r.problems or [Problem(doc.file, None, "", "the task could not be built")])
     parent = process_el.parent
     name = parent.description if parent is not None and parent.description else f"{product_el.name}: {process_el.name}"
-    task = MillingTask(product, process, resource, name)
-    return ImportedTask(task, cfg, doc.file, files, [str(w) for w in doc.warnings + r.warnings])
+    task = MillingTask(product, process, resource, name, cfg)
+    return LoadedTask(task, doc.file, [str(w) for w in doc.warnings + r.warnings], files)

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from .errors import InputError
 from .process import ProcessModel
 from .product import ProductModel
@@ -13,14 +15,23 @@ __all__ = ["MillingTask"]
 
 @dataclass(frozen=True)
 class MillingTask:
-    """A robotic milling task: what is milled (product), how (process) and by what (resource)."""
+    """A robotic milling task: what is milled (product), how (process) and by what (resource).
+
+    ``configuration`` is the KUKA Status (0..7) of the IK branch the robot mills in, part of the task:
+    one configuration along a continuous cut (default 2: A1 in front, elbow up, A5 > 0).
+    """
 
     product: ProductModel
     process: ProcessModel
     resource: Resource
     name: str = ""
+    configuration: int = 2
 
     def __post_init__(self):
+        c = self.configuration
+        if isinstance(c, bool) or not isinstance(c, (int, np.integer)) or not 0 <= int(c) <= 7:
+            raise InputError("task.configuration", c, "must be a KUKA Status 0..7")
+        object.__setattr__(self, "configuration", int(c))
         for attr, cls in (("product", ProductModel), ("process", ProcessModel), ("resource", Resource)):
             if not isinstance(getattr(self, attr), cls):
                 raise InputError(f"task.{attr}", getattr(self, attr), f"must be a {cls.__name__}")

@@ -26,14 +26,14 @@ EXAMPLES = """examples:
 def _load(path: str, compliance_units: str | None):
     """A task file: an AML project (.aml), a zipped project (.amlx/.zip) or a stiffmill task (.json), read by
     the loader the planner service uses (:func:`stiffmill.plugin.projects.load_project`)."""
-    from stiffmill.adapters.task_files import TaskFile
+    from stiffmill.adapters.task_files import LoadedTask
     from stiffmill.plugin.projects import load_project, with_compliance_units
 
     warnings: list[str] = []
-    task, cfg = load_project(path, warnings=warnings)
+    task = load_project(path, warnings=warnings)
     for w in warnings:
         print(f"stiffmill: warning: {w}", file=sys.stderr)
-    return TaskFile(with_compliance_units(task, compliance_units, "--compliance-units"), cfg, path, warnings)
+    return LoadedTask(with_compliance_units(task, compliance_units, "--compliance-units"), path, warnings)
 
 
 def cmd_demo(args) -> int:

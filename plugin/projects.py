@@ -1,6 +1,6 @@
 """One loader for every project the command line and the planner service read.
 
-:func:`load_project` takes a path or the bytes of a request and returns ``(task, configuration)``:
+:func:`load_project` takes a path or the bytes of a request and returns the task (its configuration inside):
 
 - an AML file (``.aml``, ``model/vnd.automationml+xml``);
 - a zipped project (``.amlx``/``.zip``, ``application/zip``): exactly one ``.aml`` file with the STL, URDF and
@@ -218,7 +218,7 @@ def _json_task(payload: bytes, label: str):
         raise ProjectError(label, f"resource.robot = {robot!r}: a JSON task sent as bytes must name a bundled robot "
                                   f"({', '.join(bundled_robots())})")
     tf = task_from_dict(doc, "<request>", None)
-    return tf.task, tf.configuration
+    return tf.task
 
 
 def _check_file(path: Path, limits: ProjectLimits) -> None:
@@ -234,7 +234,7 @@ def _check_file(path: Path, limits: ProjectLimits) -> None:
 
 def load_project(source: str | Path | bytes, encoding: str | None = None, *, workdir: str | Path | None = None,
                  limits: ProjectLimits = DEFAULT_LIMITS, warnings: list | None = None):
-    """The task of a project: ``(MillingTask, configuration)``.
+    """The task of a project, a :class:`~stiffmill.core.task.MillingTask` (its IK configuration inside).
 
     ``warnings``, if given, receives the importer's warnings (strings naming file, line and element).
 
@@ -263,12 +263,12 @@ def load_project(source: str | Path | bytes, encoding: str | None = None, *, wor
             from stiffmill.adapters.task_files import load_task
 
             tf = load_task(path)
-            return tf.task, tf.configuration
+            return tf.task
         if kind == "aml":
             imp = import_aml(path)
             if warnings is not None:
                 warnings.extend(imp.warnings)
-            return imp.task, imp.configuration
+            return imp.task
     if workdir is not None:
         return _load_in(Path(workdir), payload, path if payload is None else None, kind, label, prefix, limits,
                         warnings)
@@ -295,7 +295,7 @@ def _load_in(folder: Path, payload: bytes | None, path: Path | None, kind: str, 
         raise ProjectError(label, f"cannot be read: {scrub_paths(str(exc.strerror or exc), folder, prefix)}") from None
     if warnings is not None:
         warnings.extend(scrub_paths(w, folder, prefix) for w in imp.warnings)
-    return imp.task, imp.configuration
+    return imp.task
 
 
 def with_compliance_units(task, units: str | None, field: str):

@@ -61,7 +61,8 @@ def plan_request(payload: bytes, encoding: str, options: dict, progress=None, wo
     from .protocol import ServiceError
 
     warnings: list[str] = []
-    task, cfg = load_project(payload, encoding, workdir=workdir, warnings=warnings)
+    task = load_project(payload, encoding, workdir=workdir, warnings=warnings)
+    cfg = task.configuration
     o = dict(options)
     task = with_compliance_units(task, o.pop("compliance_units", None), "options.compliance_units")
     cfg = o.pop("configuration", cfg)

@@ -199,15 +199,18 @@ def best_constant_heading(grid: RmpGrid, objective: str, candidates: int = 5,
     return best
 
 
-def plan_task(task: MillingTask, configuration: int, options: PlanOptions = PlanOptions(),
+def plan_task(task: MillingTask, configuration: int | None = None, options: PlanOptions = PlanOptions(),
               progress=None) -> Plan:
     """Algorithm 2: interpret the task into the RMP space, sample it, plan, and evaluate the result.
+
+    ``configuration`` (KUKA Status) overrides the task's own (:attr:`MillingTask.configuration`) if given.
 
     ``progress(stage, fraction)`` is called as stages complete, if given. Raises
     :class:`~stiffmill.core.errors.PlanningError` when no valid motion exists (with the k ranges).
     """
     report = progress or (lambda stage, fraction: None)
-    timings = {}
+    configuration = task.configuration if configuration is None else configuration
+    timings: dict = {}
     t0 = time.perf_counter()
     space = RmpSpace(task, configuration, options.thresholds)
     grid = evaluate_grid(space, options.k_step, options.dalpha_step_deg,

@@ -161,8 +161,8 @@ def test_one_loader_reads_the_three_kinds_alike():
     imp = import_aml(PROJECT)
     zipped = load_project(zip_project(PROJECT), ENCODING_ZIP)
     direct = load_project(PROJECT)
-    assert zipped[1] == direct[1] == imp.configuration
-    assert zipped[0].product.k_max == direct[0].product.k_max == imp.task.product.k_max
-    assert zipped[0].process.force_product_n.tolist() == imp.task.process.force_product_n.tolist()
-    task, cfg = load_project(REPO / "examples" / "square" / "task.json")
+    assert zipped.configuration == direct.configuration == imp.configuration == 2
+    assert zipped.product.k_max == direct.product.k_max == imp.task.product.k_max
+    assert zipped.process.force_product_n.tolist() == imp.task.process.force_product_n.tolist()
+    task = load_project(REPO / "examples" / "square" / "task.json")
     assert task.product.k_max == imp.task.product.k_max
