@@ -233,7 +233,10 @@ def _zip_of(files: dict[str, bytes]) -> bytes:
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
         for name, content in files.items():
-            z.writestr(name or "_", content)  # zipfile cannot write an empty name
+            try:
+                z.writestr(name or "_", content)
+            except (IndexError, ValueError):  # names zipfile cannot write (empty after it cuts at a NUL)
+                z.writestr("_", content)
     return buf.getvalue()
 
 
