@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from stiffmill.core.errors import InputError
-from stiffmill.core.force import CuttingParameters, Material, material
+from stiffmill.core.force import MATERIAL_COEFFICIENTS, CuttingParameters, Material, material, material_with
 from stiffmill.core.process import AXES, FrameConstraint, ProcessFrameConstraints, ProcessModel
 from stiffmill.core.product import Edge, ProductModel, edge_label
 from stiffmill.core.task import MillingTask
@@ -207,39 +207,14 @@ def _material(proc: _Doc, source: str) -> Material:
     unknown = sorted(set(m.data) - known)
     if unknown:
         raise InputError(m.field(unknown[0]), m.data[unknown[0]], f"unknown field; use {', '.join(sorted(known))}")
-    coefficients = {"kc1_1_n_mm2", "mc", "radial_ratio"}
-    given = sorted(set(m.data) & (coefficients | {"axial_ratio"}))
-    base, lookup_error = None, None
-    if "name" in m.data and not coefficients <= set(m.data):
-        try:
-            base = material(m.get("name"))
-        except InputError as exc:
-            if not given:  # a name alone: say it is not in the table
-                raise InputError(m.field("name"), exc.value, exc.problem) from None
-            lookup_error = exc
-
-    def coefficient(key: str, fallback):
-        if key in m.data:
-            return m.number(key)
-        if fallback is None:
-            why = f"; {lookup_error.value!r} is not in the material table" if lookup_error else ""
-            raise InputError(m.field(key), None, f"is missing (give it, or the name of a known material){why}")
-        return fallback
-
-    if base is not None and given:
-        origin = f"{base.source}; {', '.join(given)} given in {source}"
-    else:
-        origin = base.source if base is not None else f"given in {source}"
-    args = (str(m.get("name", "custom")), coefficient("kc1_1_n_mm2", base and base.kc1_1_n_mm2),
-            coefficient("mc", base and base.mc), coefficient("radial_ratio", base and base.radial_ratio),
-            str(m.get("source", origin)), coefficient("axial_ratio", base.axial_ratio if base else 0.0))
+    given = {k: m.number(k) for k in MATERIAL_COEFFICIENTS if k in m.data}
+    name, own_source = m.get("name", None), m.get("source", None)
     try:
-        return Material(*args)
-    except InputError as exc:
-        key = exc.field.rsplit(".", 1)[-1]
-        if key in m.data:
-            raise InputError(m.field(key), m.data[key], exc.problem) from None
-        raise
+        return material_with(None if name is None else str(name), given, source,
+                             None if own_source is None else str(own_source))
+    except InputError as exc:  # the core's message at the member of the file
+        key = "name" if exc.field == "process.material" else exc.field.rsplit(".", 1)[-1]
+        raise InputError(m.field(key), m.data.get(key, exc.value), exc.problem) from None
 
 
 def _edges(prod: _Doc) -> list[Edge]:

@@ -51,7 +51,7 @@ import numpy as np
 from stiffmill.core.compliance import COEFFICIENT_NAMES, JointCompliance
 from stiffmill.core._checks import RangeError, Shown
 from stiffmill.core.errors import InputError
-from stiffmill.core.force import CuttingParameters, Material, material
+from stiffmill.core.force import CuttingParameters, material, material_with
 from stiffmill.core.frames import rpy_matrix, transform
 from stiffmill.core.process import AXES, FrameConstraint, ProcessFrameConstraints, ProcessModel
 from stiffmill.core.product import Edge, ProductModel, Workpiece
@@ -63,7 +63,7 @@ from .caex import MAX_BYTES, Attr, CaexDocument, Element, Interface, parse_caex,
 from .errors import AmlError, Problem, Source, did_you_mean
 from .process_xml import read_process_xml
 from stiffmill.adapters.task_files import LoadedTask
-from stiffmill.adapters.units import n_mm2_to_pa, pa_to_n_mm2, quantity_of, to_si
+from stiffmill.adapters.units import pa_to_n_mm2, quantity_of, to_si
 
 __all__ = ["import_aml", "milling_tasks", "resolve_ref", "ppr_links"]
 
@@ -409,6 +409,26 @@ def _constraints_from_attrs(r: _Reader, owner, base: dict) -> dict:
     return out
 
 
+# CuttingCoefficients attribute -> (core coefficient, quantity of its unit)
+_COEFFICIENT_ATTRS = (("kc1_1", "kc1_1_n_mm2", "stress"), ("mc", "mc", "none"), ("RadialRatio", "radial_ratio", "none"),
+                      ("AxialRatio", "axial_ratio", "none"))
+
+
+def _material_with(r: _Reader, cc, e: Element, mat_name: str | None, given: dict):
+    """The material of CuttingCoefficients (the core's :func:`material_with`), its problems put at ``cc``."""
+    source = r.text(cc, "Source", required=False) or None
+    try:
+        return material_with(mat_name, given, f"CuttingCoefficients of {e.path} in {Path(r.doc.file).name}", source)
+    except InputError as exc:
+        key = exc.field.rsplit(".", 1)[-1]
+        attr = next((a for a, k, _ in _COEFFICIENT_ATTRS if k == key), None)
+        if attr is not None and exc.value is None:  # left out, and no table entry to take it from
+            r.fail(cc, f"attribute {attr!r} is missing (and {mat_name!r} is not in the material table to take it from)")
+        else:
+            r.fail(cc, str(exc))
+        return None
+
+
 def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict):
     r.check_attrs(e, PROCESS_KNOWN, "milling process")
     values, constraints, sources = {}, {}, {}
@@ -455,27 +475,14 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict):
     force_model = r.text(e, "ForceModel", required=False, default="mechanistic")
     values["milling_mode"] = r.text(e, "MillingMode", required=False, default="down")
     values["spindle_direction"] = r.text(e, "SpindleDirection", required=False, default="cw")
-    coeffs = None
+    given: dict = {}
     cc = r.attr(e, "CuttingCoefficients", required=False)
     if cc is not None:  # the work material's coefficients; any left out come from the table entry of Material
-        try:
-            table = material(mat_name) if mat_name else None
-        except InputError:
-            table = None
-        given = {n: r.number(cc, n, q, required=False) for n, q in
-                 (("kc1_1", "stress"), ("mc", "none"), ("RadialRatio", "none"), ("AxialRatio", "none"))}
-        fallback = {"kc1_1": table and float(n_mm2_to_pa(table.kc1_1_n_mm2)), "mc": table and table.mc,
-                    "RadialRatio": table and table.radial_ratio, "AxialRatio": table.axial_ratio if table else 0.0}
-        values_cc = {}
-        for n, v in given.items():
-            if v is None and cc.get(n) is None:
-                v = fallback[n]
-                if v is None:
-                    r.fail(cc, f"attribute {n!r} is missing (and {mat_name!r} is not in the material table to take it from)")
-            values_cc[n] = v
-        if None not in values_cc.values():
-            coeffs = (float(pa_to_n_mm2(values_cc["kc1_1"])), values_cc["mc"], values_cc["RadialRatio"],
-                      values_cc["AxialRatio"])
+        for attr, key, quantity in _COEFFICIENT_ATTRS:
+            if cc.get(attr) is not None:
+                v = r.number(cc, attr, quantity)
+                if v is not None:
+                    given[key] = float(pa_to_n_mm2(v)) if quantity == "stress" else v
     if r.problems:
         return None
     fcs = {}
@@ -488,11 +495,10 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict):
             fcs[axis] = fc
     frame = r.core(e, lambda: ProcessFrameConstraints(**fcs))
     cutting = r.core(e, lambda: CuttingParameters(**values), sources)
-    if coeffs is None:
+    if cc is None:
         mat = r.core(e.attr("Material") or e, lambda: material(mat_name))
     else:
-        source = r.text(cc, "Source", required=False) or f"CuttingCoefficients of {e.path} in {Path(r.doc.file).name}"
-        mat = r.core(cc, lambda: Material(mat_name or "custom", coeffs[0], coeffs[1], coeffs[2], source, coeffs[3]))
+        mat = _material_with(r, cc, e, mat_name, given)
     if None in (frame, cutting, mat):
         return None
     # the core's message, put at the attribute that gave the value

@@ -51,7 +51,7 @@ from ._checks import RangeError, finite_scalar, fmt_number, in_range, plain, uni
 from .errors import InputError
 
 __all__ = [
-    "Material", "MATERIALS", "material", "CuttingParameters",
+    "Material", "MATERIALS", "material", "material_with", "MATERIAL_COEFFICIENTS", "CuttingParameters",
     "feed_per_tooth_m", "cutting_speed_m_s", "entry_angle_rad", "mean_chip_thickness_m",
     "specific_cutting_force_n_m2", "process_force_n", "mean_teeth_engaged", "force_direction",
     "engagement_angles_rad", "mean_cutting_force_n", "MILLING_MODES", "SPINDLE_DIRECTIONS",
@@ -184,6 +184,45 @@ def material(name: str) -> Material:
         known = ", ".join(sorted(MATERIALS))
         raise InputError("process.material", name, f"unknown material; known: {known} (and aliases such as ST-37)")
     return MATERIALS[canonical]
+
+
+# the coefficients a user may give for a work material, and the three that make one without the table
+MATERIAL_COEFFICIENTS = ("kc1_1_n_mm2", "mc", "radial_ratio", "axial_ratio")
+_REQUIRED_COEFFICIENTS = MATERIAL_COEFFICIENTS[:3]
+
+
+def material_with(name: str | None, given: dict, given_in: str, source: str | None = None) -> Material:
+    """A work material from coefficients a file gives (``given``, keys of :data:`MATERIAL_COEFFICIENTS`).
+
+    Where kc1.1, mc or the radial ratio is left out, the table entry of ``name`` supplies it (and the
+    source says which were given in ``given_in``); without a table entry all three are needed: an
+    InputError names the first one missing (field ``process.material.<key>``). ``source`` replaces the
+    composed source text.
+    """
+    unknown = sorted(set(given) - set(MATERIAL_COEFFICIENTS))
+    if unknown:
+        raise InputError(f"process.material.{unknown[0]}", given[unknown[0]], "is not a material coefficient")
+    base, not_found = None, None
+    if name and not set(_REQUIRED_COEFFICIENTS) <= set(given):
+        try:
+            base = material(name)
+        except InputError:
+            if not given:
+                raise  # a name alone: say it is not in the table
+            not_found = name
+    if base is None:
+        missing = [k for k in _REQUIRED_COEFFICIENTS if k not in given]
+        if missing:
+            why = f"; {not_found!r} is not in the material table" if not_found else ""
+            raise InputError(f"process.material.{missing[0]}", None,
+                             f"is missing (give it, or the name of a known material){why}")
+    values = {k: given[k] if k in given else (getattr(base, k) if base is not None else 0.0)
+              for k in MATERIAL_COEFFICIENTS}
+    if source is None:
+        source = (f"{base.source}; {', '.join(sorted(given))} given in {given_in}" if base is not None and given
+                  else base.source if base is not None else f"given in {given_in}")
+    return Material(str(name or "custom"), values["kc1_1_n_mm2"], values["mc"], values["radial_ratio"], source,
+                    values["axial_ratio"])
 
 
 @dataclass(frozen=True)

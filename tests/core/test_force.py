@@ -303,3 +303,17 @@ def test_width_of_cut_beyond_the_diameter_is_said_in_mm():
     with pytest.raises(InputError, match=r"a_e = 9 mm is wider than the tool diameter d = 8 mm \(a_e <= d") as exc:
         CuttingParameters(**{**_OK, "width_of_cut_m": 0.009})
     assert "array(" not in str(exc.value)
+
+
+def test_material_with_completes_given_coefficients_from_the_table():
+    from stiffmill.core.force import material_with
+
+    m = material_with("ST-37", {"radial_ratio": 0.5}, "t.json")
+    assert (m.name, m.kc1_1_n_mm2, m.mc, m.radial_ratio, m.axial_ratio) == ("ST-37", 1780.0, 0.17, 0.5, 0.0)
+    assert "Tabellenbuch" in m.source and "radial_ratio given in t.json" in m.source
+    own = material_with("mine", {"kc1_1_n_mm2": 2000.0, "mc": 0.25, "radial_ratio": 0.3}, "t.json", "lab test")
+    assert (own.kc1_1_n_mm2, own.mc, own.radial_ratio, own.source) == (2000.0, 0.25, 0.3, "lab test")
+    with pytest.raises(InputError, match=r"process.material.kc1_1_n_mm2 = None: is missing .*'mine' is not in"):
+        material_with("mine", {"mc": 0.2}, "t.json")
+    with pytest.raises(InputError, match="unknown material"):
+        material_with("mine", {}, "t.json")
