@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..task import MillingTask
-from .dp import plan_dp
+from .dp import plan_dp, transition_shifts
 from .grid import RmpGrid, evaluate_grid
 from .objectives import DEFAULT_EPSILON, DEFAULT_OBJECTIVE, STATE_COST_OF, check_objective
 from .path import EvaluatedPath, baseline_samples, constant_heading_samples, evaluate_path
@@ -146,8 +146,6 @@ def constant_heading_values(grid: RmpGrid, objective: str) -> np.ndarray:
     """(na,) the objective's figure on the grid for the spindle held at each grid heading (column j on the
     first edge, shifted back by the corner angles passed): the trapezoid integral over k of the state cost
     (max for "max", mean deviation for the mechanical work); inf where a heading meets an invalid state."""
-    from .dp import transition_shifts
-
     sel = _selection_objective(objective)
     cost = grid.state_cost_of(sel)
     nk, na_grid = cost.shape

@@ -123,23 +123,24 @@ def joint_within_limit(d, joint: int, limit):
 
 
 def joint_difference(q_from: np.ndarray, q_to: np.ndarray) -> np.ndarray:
-    """Joint motion q_to - q_from (..., 6), the short way round for the joints that turn whole turns."""
+    """Joint motion q_to - q_from (..., 6), the short way round for the joints that turn whole turns
+    (:func:`joint_motion` on all joints at once)."""
     d = np.asarray(q_to, dtype=float) - np.asarray(q_from, dtype=float)
-    return np.stack([joint_motion(d[..., j], j) for j in range(6)], axis=-1)
+    turn = d[..., TURNABLE_JOINTS]
+    d[..., TURNABLE_JOINTS] = turn - (2 * np.pi) * np.rint(turn / (2 * np.pi))
+    return d
 
 
 def joint_step_ok(task: MillingTask, q_from, q_to, dt_s, thresholds: ValidityThresholds,
                   margin: float = 1.0) -> np.ndarray:
     """True where every joint covers q_to - q_from within dt_s at its allowed speed: (..., 6) -> (...).
 
-    ``margin`` < 1 keeps a reserve, for motions checked on interpolated joint values (T-RRT's chart)."""
+    The rule of :func:`joint_within_limit` for all joints at once. ``margin`` < 1 keeps a reserve, for
+    motions checked on interpolated joint values (T-RRT's chart)."""
     v = joint_speed_limits(task, thresholds, margin)
-    d = np.asarray(q_to, dtype=float) - np.asarray(q_from, dtype=float)
-    dt = np.asarray(dt_s, dtype=float)
-    ok = np.ones(d.shape[:-1], dtype=bool)
-    for j in range(6):
-        ok &= joint_within_limit(d[..., j], j, v[j] * dt)
-    return ok
+    limit = v * np.asarray(dt_s, dtype=float)[..., None]
+    with np.errstate(invalid="ignore"):
+        return np.all(np.abs(joint_difference(q_from, q_to)) <= limit + SPEED_TOLERANCE_RAD, axis=-1)
 
 
 @dataclass(frozen=True)
