@@ -1,4 +1,4 @@
-"""KUKA KRL post-processor: a plan document (``stiffmill.plan/1``) as a ``.src`` program and ``.dat`` list.
+"""KUKA KRL post-processor: a :class:`~stiffmill.core.planning.plan.Plan` as a ``.src`` program and ``.dat`` list.
 
 Poses are E6POS (X, Y, Z in mm; A, B, C in deg, KUKA's Z-Y'-X'' angles; Status and Turn; no external
 axes) of the TCP in the robot base frame, with ``$BASE`` = the robot base and ``$TOOL`` = the flange->TCP
@@ -13,10 +13,11 @@ import re
 import numpy as np
 
 from stiffmill.core.frames import euler_zyx_from_matrix
+from stiffmill.core.planning.plan import Plan
 
-from .units import mm_to_m, rad_to_deg
+from .units import m_to_mm, rad_to_deg
 
-__all__ = ["krl_program", "frame_text", "e6pos_text", "parse_e6pos", "turn_bits_deg"]
+__all__ = ["krl_program", "status_turn", "frame_text", "e6pos_text", "parse_e6pos", "turn_bits_deg"]
 
 
 def _name(s: str) -> str:
@@ -47,36 +48,53 @@ def turn_bits_deg(q_deg) -> np.ndarray:
     return np.sum((q < 0).astype(int) << np.arange(6), axis=-1)
 
 
-def krl_program(doc: dict, name: str = "stiffmill", approach_mm: float = 50.0, plunge_m_s: float = 0.001,
+def status_turn(plan: Plan) -> tuple[int, int | None]:
+    """KUKA Status and Turn of a plan's motion (at its first reachable sample; the plan's configuration
+    and None where no sample is reachable)."""
+    from stiffmill.core.ik import status_of, turn_of
+
+    q = plan.path.q
+    reach = np.isfinite(q).all(axis=1)
+    if not reach.any():
+        return int(plan.configuration), None
+    return int(status_of(plan.task.resource.robot, q[reach][0])), int(turn_of(q[reach][0]))
+
+
+def _mm(t: np.ndarray) -> np.ndarray:
+    t = np.array(t, dtype=float)
+    t[..., :3, 3] = m_to_mm(t[..., :3, 3])
+    return t
+
+
+def krl_program(plan: Plan, name: str = "stiffmill", approach_mm: float = 50.0, plunge_m_s: float = 0.001,
                 approximation_mm: float = 0.5) -> tuple[str, str]:
-    """(src, dat) texts of the KRL program for a plan document."""
+    """(src, dat) texts of the KRL program of a plan."""
     prog = _name(name)
-    frames = np.array(doc["tcp_frames"], dtype=float)
-    k = np.array([r[0] for r in doc["rmp_path"]], dtype=float)
-    status = int(doc["configuration"]["status"])
-    turn = turn_bits_deg(np.array(doc["joint_path_deg"], dtype=float))
+    path, task, opts = plan.path, plan.task, plan.options
+    frames = _mm(path.tcp_frames)
+    k = np.asarray(path.k, dtype=float)
+    status, _ = status_turn(plan)
+    turn = turn_bits_deg(rad_to_deg(path.q))
     tool_axis = frames[:, :3, 2]
     up_start, up_end = frames[0].copy(), frames[-1].copy()
     up_start[:3, 3] -= tool_axis[0] * approach_mm
     up_end[:3, 3] -= tool_axis[-1] * approach_mm
     stop_idx = {i for i in range(1, k.size) if k[i] == k[i - 1]}
     stop_idx |= {i - 1 for i in stop_idx}
-    feed = float(mm_to_m(doc["task"]["process"]["feed_rate_mm_s"]))
-    sm = doc["summary"]
+    feed = float(task.process.cutting.feed_rate_m_s)
+    base = plan.baseline
     head = [
-        f"; stiffmill plan of {doc['task'].get('name') or 'a milling task'}",
-        f"; planner {sm['planner']}, objective {sm['objective']}, seed {sm['seed']}; configuration S {status}",
-        f"; predicted deviation: max {sm['max_deviation_mm']:.3f} mm, mean {sm['mean_deviation_mm']:.3f} mm "
-        f"(baseline delta-alpha = 0: max {sm['baseline']['max_deviation_mm']:.3f} mm, "
-        f"mean {sm['baseline']['mean_deviation_mm']:.3f} mm)",
-        f"; compliance tables read in {sm.get('compliance_units', '?')}; process force model {sm.get('force_model', '?')}",
+        f"; stiffmill plan of {task.name or 'a milling task'}",
+        f"; planner {opts.planner}, objective {opts.objective}, seed {opts.seed}; configuration S {status}",
+        f"; predicted deviation: max {path.max_deviation_mm:.3f} mm, mean {path.mean_deviation_mm:.3f} mm "
+        f"(baseline delta-alpha = 0: max {base.max_deviation_mm:.3f} mm, mean {base.mean_deviation_mm:.3f} mm)",
+        f"; {plan.gain_note}",
+        f"; compliance tables read in {task.resource.compliance.units}; process force model {task.process.force_model}",
         "; poses: TCP in the robot base frame ($BASE = robot base), mm and deg",
     ]
-    if sm.get("gain_note"):
-        head.insert(3, f"; {sm['gain_note']}")
     dat = ["&ACCESS RVP", "&REL 1", f"DEFDAT {prog} PUBLIC", *head,
            f"DECL FRAME SM_BASE={frame_text(np.eye(4))}",
-           f"DECL FRAME SM_TOOL={frame_text(np.array(doc['flange_to_tcp']))}",
+           f"DECL FRAME SM_TOOL={frame_text(_mm(task.resource.tool.flange_to_tcp))}",
            f"DECL E6POS XSM_APPROACH={e6pos_text(up_start, status, int(turn[0]))}",
            f"DECL E6POS XSM_RETRACT={e6pos_text(up_end, status, int(turn[-1]))}"]
     for i in range(k.size):

@@ -1,42 +1,99 @@
-"""Write a plan's output files into a folder, all or nothing.
+"""A plan's output files: drawn from the :class:`~stiffmill.core.planning.plan.Plan`, written all or nothing.
 
-Every file is first written into a temporary folder next to the target; only when all are complete are
-they moved into place (each move atomic), so an existing output is never left half-overwritten.
+:func:`plan_files` makes them by name (the same for ``stiffmill plan`` and for the planner service, which
+sends them zipped: :func:`pack_files` / :func:`unpack_files`); :func:`write_outputs` writes every file
+first into a temporary folder next to the target and only when all are complete moves them into place
+(each move atomic), so an existing output is never left half-overwritten.
 """
 from __future__ import annotations
 
 import csv
 import io
 import os
+import re
 import shutil
 import tempfile
+import zipfile
 from pathlib import Path
+
+import numpy as np
 
 from stiffmill.core.errors import InputError
 from stiffmill.core.planning.plan import Plan
 
-from .plan_json import plan_json
+from .plan_json import plan_json, plan_to_dict
+from .units import m_to_mm, rad_to_deg
 
-__all__ = ["joints_csv", "write_outputs", "files_from_document", "plan_files"]
+__all__ = ["program_name", "joints_csv", "costmap_npz", "plan_files", "write_outputs", "pack_files", "unpack_files",
+           "OUTPUT_LIMIT_BYTES"]
+
+OUTPUT_LIMIT_BYTES = 256 * 2 ** 20  # what unpack_files accepts in all; a square plan's files are ~3 MB
+_MAX_FILES = 32
 
 
-def joints_csv(doc: dict) -> str:
-    """One row per path sample of a plan document: k, delta-alpha, A1..A6 (deg), state cost and deviation (mm)."""
+def program_name(task_path: str | Path) -> str:
+    """The name of a task file's program and its .src/.dat files: its stem in letters, digits, _ and -
+    (at most 64), the same for ``stiffmill plan`` and ``stiffmill request``."""
+    name = re.sub(r"[^A-Za-z0-9_-]", "_", Path(task_path).stem)[:64]
+    return name if name.strip("_") else "stiffmill"
+
+
+def joints_csv(plan: Plan) -> str:
+    """One row per path sample: k, delta-alpha, A1..A6 (deg), state cost and deviation (mm)."""
+    p = plan.path
     out = io.StringIO()
     w = csv.writer(out, lineterminator="\n")
     w.writerow(["k", "dalpha_deg", "A1_deg", "A2_deg", "A3_deg", "A4_deg", "A5_deg", "A6_deg", "cost_mm",
                 "dx_mm", "dy_mm", "dz_mm"])
 
     def f(x):
-        return "" if x is None else f"{x:.6f}"
+        return "" if not np.isfinite(x) else f"{x:.6f}"
 
-    for (k, a), q, c, d in zip(doc["rmp_path"], doc["joint_path_deg"], doc["state_cost_mm"], doc["tcp_deviation_mm"]):
+    for k, a, q, c, d in zip(p.k, rad_to_deg(p.dalpha), rad_to_deg(p.q), p.cost_mm, m_to_mm(p.deviation_m)):
         w.writerow([f"{k:.6g}", f(a), *(f(x) for x in q), f(c), *(f(x) for x in d)])
     return out.getvalue()
 
 
+def costmap_npz(plan: Plan) -> bytes:
+    """The planning grid as a NumPy ``.npz``: ``k`` (nk,), ``dalpha_deg`` (na,), ``state_cost_mm``
+    (nk, na; nan where invalid), ``validity`` (nk, na; :class:`~stiffmill.core.planning.rmp.Validity`
+    codes), and each drawn path as ``<name>_k`` / ``<name>_dalpha_deg`` (planned, delta_alpha_zero,
+    constant_heading where there is one). ``np.load`` reads it without pickles."""
+    g = plan.grid
+    arrays = {"k": g.k, "dalpha_deg": rad_to_deg(g.dalpha), "state_cost_mm": g.cost_mm,
+              "validity": np.asarray(g.validity, dtype=np.int8)}
+    paths = {"planned": plan.path, **{n: p for n, p in plan.baselines.items() if n != "input_orientation"}}
+    for name, path in paths.items():
+        if path is not None:
+            arrays[f"{name}_k"], arrays[f"{name}_dalpha_deg"] = path.k, rad_to_deg(path.dalpha)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **{k: np.asarray(v) for k, v in arrays.items()})
+    return buf.getvalue()
+
+
+def plan_files(plan: Plan, name: str = "stiffmill", timings: dict | None = None,
+               warnings: list[str] | None = None) -> dict[str, str | bytes]:
+    """All outputs of a plan by file name: plan.json (with ``timings`` added and the import's
+    ``warnings``), joints.csv, the KRL program ``<name>.src``/``.dat``, costmap.npz and the pictures."""
+    from .krl import krl_program
+    from .plots import costmap_png, deviation_png
+
+    src, dat = krl_program(plan, name)
+    return {"plan.json": plan_json(plan_to_dict(plan, timings, warnings=warnings)), "joints.csv": joints_csv(plan),
+            f"{name}.src": src, f"{name}.dat": dat, "costmap.npz": costmap_npz(plan),
+            "costmap.png": costmap_png(plan), "deviation.png": deviation_png(plan)}
+
+
+def _plain(name: str) -> str:
+    if not name or Path(name).name != name or name in (".", ".."):
+        raise InputError("output name", name, "must be a plain file name")
+    return name
+
+
 def write_outputs(files: dict[str, str | bytes], out_dir: str | Path) -> list[Path]:
     """Write ``{name: content}`` into ``out_dir`` (created if needed), all or nothing."""
+    for name in files:
+        _plain(name)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputError("--out", str(out), "exists and is not a folder")
@@ -44,8 +101,6 @@ def write_outputs(files: dict[str, str | bytes], out_dir: str | Path) -> list[Pa
     tmp = Path(tempfile.mkdtemp(prefix=".stiffmill-", dir=out))
     try:
         for name, content in files.items():
-            if Path(name).name != name:
-                raise InputError("output name", name, "must be a plain file name")
             mode = "wb" if isinstance(content, bytes) else "w"
             with open(tmp / name, mode, **({} if mode == "wb" else {"encoding": "utf-8", "newline": ""})) as f:
                 f.write(content)
@@ -60,26 +115,41 @@ def write_outputs(files: dict[str, str | bytes], out_dir: str | Path) -> list[Pa
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def files_from_document(doc: dict, name: str = "stiffmill") -> dict[str, str | bytes]:
-    """All outputs of a plan document by file name: plan.json, joints.csv, the KRL program, the pictures.
+def pack_files(files: dict[str, str | bytes]) -> bytes:
+    """Output files as one zip (text as UTF-8; the PNGs and the npz stored, they are compressed already)."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as z:
+        for name, content in files.items():
+            data = content.encode("utf-8") if isinstance(content, str) else content
+            packed = name.endswith((".png", ".npz"))
+            z.writestr(_plain(name), data, zipfile.ZIP_STORED if packed else zipfile.ZIP_DEFLATED)
+    return buf.getvalue()
 
-    The same for a local plan and for one received from the planner service.
-    """
-    from .krl import krl_program
-    from .plots import costmap_png, deviation_png
 
-    src, dat = krl_program(doc, name)
-    files: dict[str, str | bytes] = {"plan.json": plan_json(doc), "joints.csv": joints_csv(doc),
-                                     f"{name}.src": src, f"{name}.dat": dat, "deviation.png": deviation_png(doc)}
-    if "cost_map" in doc:
-        files["costmap.png"] = costmap_png(doc)
+def unpack_files(data: bytes, limit_bytes: int = OUTPUT_LIMIT_BYTES) -> dict[str, bytes]:
+    """The files of :func:`pack_files`' zip by name, as bytes. Raises ValueError naming what is wrong when
+    the zip is broken, holds anything but plain file names, or unpacks to more than ``limit_bytes``."""
+    try:
+        z = zipfile.ZipFile(io.BytesIO(data))
+    except zipfile.BadZipFile as exc:
+        raise ValueError(f"the outputs are not a zip: {exc}") from None
+    with z:
+        infos = z.infolist()
+        if len(infos) > _MAX_FILES:
+            raise ValueError(f"the outputs hold {len(infos)} files, more than {_MAX_FILES}")
+        files: dict[str, bytes] = {}
+        total = 0
+        for info in infos:
+            name = info.filename
+            if not name or Path(name).name != name or name in (".", "..") or name in files:
+                raise ValueError(f"the outputs hold a member {name!r}, which is no plain file name or a repeat")
+            try:
+                with z.open(info) as f:  # read at most the limit, whatever the header claims
+                    content = f.read(limit_bytes - total + 1)
+            except (zipfile.BadZipFile, EOFError, OSError) as exc:
+                raise ValueError(f"the outputs' member {name} is broken: {exc}") from None
+            total += len(content)
+            if total > limit_bytes:
+                raise ValueError(f"the outputs unpack to more than {limit_bytes} bytes")
+            files[name] = content
     return files
-
-
-def plan_files(plan: Plan, name: str = "stiffmill", timings: dict | None = None,
-               warnings: list[str] | None = None) -> dict[str, str | bytes]:
-    """All outputs of a local plan by file name (see :func:`files_from_document`); ``warnings`` of the
-    import are recorded in plan.json."""
-    from .plan_json import plan_to_dict
-
-    return files_from_document(plan_to_dict(plan, timings, include_cost_map=True, warnings=warnings), name)

@@ -69,22 +69,17 @@ def _baselines(plan: Plan) -> dict:
     return out
 
 
-def plan_to_dict(plan: Plan, timings: dict | None = None, include_cost_map: bool = False,
-                 warnings: list[str] | None = None) -> dict:
+def plan_to_dict(plan: Plan, timings: dict | None = None, warnings: list[str] | None = None) -> dict:
     """The plan as the ``stiffmill.plan/1`` document (JSON-ready: lists, numbers, strings; nan -> null).
 
-    ``include_cost_map`` adds the grid's state costs (``cost_map``), from which the cost-map picture is
-    drawn; ``warnings`` (the import's) are recorded as ``warnings``.
+    ``timings`` are added to the plan's own; ``warnings`` (the import's) are recorded as ``warnings``.
+    The planning grid is not in it: :func:`~stiffmill.adapters.outputs.costmap_npz` writes it.
     """
-    from stiffmill.core.ik import status_of, turn_of
+    from .krl import status_turn
 
     task, path, opts = plan.task, plan.path, plan.options
     q_deg = rad_to_deg(path.q)
-    reach = np.isfinite(path.q).all(axis=1)
-    status = int(plan.configuration)
-    turn = int(turn_of(path.q[reach][0])) if reach.any() else None
-    if reach.any():
-        status = int(status_of(task.resource.robot, path.q[reach][0]))
+    status, turn = status_turn(plan)
     summary = _figures(path)
     summary.update({
         "planner": opts.planner, "objective": opts.objective, "seed": int(opts.seed), "epsilon": opts.epsilon,
@@ -136,10 +131,6 @@ def plan_to_dict(plan: Plan, timings: dict | None = None, include_cost_map: bool
     }
     if plan.baselines.get("constant_heading") is not None:
         doc["constant_heading_path"] = _path_arrays(plan.baselines["constant_heading"])
-    if include_cost_map:
-        g = plan.grid
-        doc["cost_map"] = {"k": g.k.tolist(), "dalpha_deg": np.round(rad_to_deg(g.dalpha), 9).tolist(),
-                           "state_cost_mm": [[_num(x) for x in row] for row in np.round(g.cost_mm, 5)]}
     return doc
 
 

@@ -1,21 +1,36 @@
-"""Pictures of a plan document: the RMP cost map with the planned path and the baseline (seed Figures 11
-and 13), and the TCP deviations along the path (seed Figure 14). PNG bytes, matplotlib's Agg backend."""
+"""Pictures of a plan: the RMP cost map with the planned path and the baselines (seed Figures 11 and 13),
+and the TCP deviations along the path (seed Figure 14). PNG bytes, drawn from the
+:class:`~stiffmill.core.planning.plan.Plan` with matplotlib's object API (no pyplot state, Agg canvas)."""
 from __future__ import annotations
 
 import io
 
 import numpy as np
 
+from stiffmill.core.planning.path import EvaluatedPath
+from stiffmill.core.planning.plan import Plan
+
+from .units import m_to_mm, rad_to_deg
+
 __all__ = ["costmap_png", "deviation_png"]
 
+# fast zlib level: the pictures are a few hundred kB either way, level 6 costs ~0.15 s per picture here
+_PNG = {"format": "png", "pil_kwargs": {"compress_level": 1}}
 
-def _figure():
-    import matplotlib
 
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
+def _figure(width_in: float, height_in: float):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    return plt
+    fig = Figure(figsize=(width_in, height_in), dpi=110)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, **_PNG)
+    return buf.getvalue()
 
 
 def _wrap_breaks(k, a_deg):
@@ -25,85 +40,74 @@ def _wrap_breaks(k, a_deg):
     return np.insert(k, jumps + 1, np.nan), np.insert(a, jumps + 1, np.nan)
 
 
-def _arr(rows):
-    return np.array([[np.nan if x is None else x for x in r] for r in rows], dtype=float)
-
-
-def _corners(ax, doc):
-    l, n = doc["task"]["l"], len(doc["task"]["edges"])
+def _corners(ax, plan: Plan):
+    l, n = plan.task.product.l, len(plan.task.product.edges)
     for m in range(1, n):
         ax.axvline(m * l, color="k", lw=0.6, alpha=0.5)
 
 
-def _png(plt, fig) -> bytes:
-    buf = io.BytesIO()
-    fig.tight_layout()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    return buf.getvalue()
+def _reference(plan: Plan) -> tuple[str, EvaluatedPath]:
+    """The headline baseline: the best constant heading, delta-alpha = 0 where there is none."""
+    ch = plan.baselines.get("constant_heading")
+    return ("constant heading", ch) if ch is not None else ("delta-alpha = 0", plan.baseline)
 
 
-def costmap_png(doc: dict) -> bytes:
-    """The cost map (needs the document's ``cost_map``) with the planned path and the baseline."""
-    plt = _figure()
-    cm = doc["cost_map"]
-    k, a = np.array(cm["k"]), np.array(cm["dalpha_deg"])
-    cost = _arr(cm["state_cost_mm"])
-    fig, ax = plt.subplots(figsize=(10, 5.2), dpi=110)
-    cmap = plt.get_cmap("viridis").copy()
-    cmap.set_bad("0.75")
-    im = ax.imshow(np.ma.masked_invalid(cost.T), origin="lower", aspect="auto", cmap=cmap,
-                   extent=[k[0], k[-1], a[0], a[-1]])
-    fig.colorbar(im, ax=ax, label="state cost |dx| (mm)")
-    sm = doc["summary"]
-    paths = [(doc["baseline_path"]["rmp_path"], dict(color="white", ls="--", lw=1.2), "delta-alpha = 0 (paper)")]
-    if "constant_heading_path" in doc:
-        paths.append((doc["constant_heading_path"]["rmp_path"], dict(color="orange", ls="-.", lw=1.2),
-                      f"best constant heading ({sm['baselines']['constant_heading']['heading_deg']:.0f} deg)"))
-    paths.append((doc["rmp_path"], dict(color="red", lw=1.6), f"planned ({sm['planner']}, {sm['objective']})"))
-    for rmp, style, label in paths:
-        r = _arr(rmp)
-        ax.plot(*_wrap_breaks(r[:, 0], r[:, 1]), label=label, **style)
-    _corners(ax, doc)
+def costmap_png(plan: Plan) -> bytes:
+    """The grid's state cost with the planned path, delta-alpha = 0 and the best constant heading."""
+    from matplotlib import colormaps
+
+    g = plan.grid
+    a_deg = rad_to_deg(g.dalpha)
+    fig = _figure(10, 5.2)
+    ax = fig.add_axes((0.07, 0.11, 0.76, 0.8))
+    cax = fig.add_axes((0.85, 0.11, 0.02, 0.8))
+    cmap = colormaps["viridis"].with_extremes(bad="0.75")
+    im = ax.imshow(np.ma.masked_invalid(g.cost_mm.T), origin="lower", aspect="auto", cmap=cmap,
+                   extent=(g.k[0], g.k[-1], a_deg[0], a_deg[-1]), interpolation="nearest")
+    fig.colorbar(im, cax=cax, label="state cost |dx| (mm)")
+    paths = [(plan.baseline, dict(color="white", ls="--", lw=1.2), "delta-alpha = 0 (paper)")]
+    ch = plan.baselines.get("constant_heading")
+    if ch is not None:
+        paths.append((ch, dict(color="orange", ls="-.", lw=1.2),
+                      f"best constant heading ({plan.constant_heading_deg:.0f} deg)"))
+    paths.append((plan.path, dict(color="red", lw=1.6), f"planned ({plan.options.planner}, {plan.options.objective})"))
+    for path, style, label in paths:
+        ax.plot(*_wrap_breaks(path.k, rad_to_deg(path.dalpha)), label=label, **style)
+    _corners(ax, plan)
     ax.set_xlabel("k (product DoF)")
     ax.set_ylabel("delta-alpha (deg)")
-    ax.set_title(f"RMP cost map ({sm.get('compliance_units', '?')} reading); grey: invalid states")
+    ax.set_title(f"RMP cost map ({plan.task.resource.compliance.units} reading); grey: invalid states")
     ax.legend(loc="upper right", fontsize=8)
-    return _png(plt, fig)
+    return _png(fig)
 
 
-def deviation_png(doc: dict) -> bytes:
+def deviation_png(plan: Plan) -> bytes:
     """The deviation along k in the part's terms (seed Figure 14, as contour, depth and feed errors) and
     the part the process force adds, planned (solid) against the headline baseline (dotted)."""
-    plt = _figure()
-    fig, (ax, bx) = plt.subplots(2, 1, figsize=(10, 7.5), dpi=110, sharex=True)
-    sm = doc["summary"]
-    against = sm.get("improvement_against", "delta_alpha_zero")
-    ref = doc.get("constant_heading_path") if against == "constant_heading" else doc["baseline_path"]
-    ref_name = "constant heading" if against == "constant_heading" else "delta-alpha = 0"
-    pk = _arr(doc["rmp_path"])[:, 0]
-    rk = _arr(ref["rmp_path"])[:, 0]
-    pd, rd = _arr(doc["tcp_deviation_product_mm"]), _arr(ref["tcp_deviation_product_mm"])
+    fig = _figure(10, 7.5)
+    ax = fig.add_axes((0.08, 0.55, 0.9, 0.4))
+    bx = fig.add_axes((0.08, 0.07, 0.9, 0.4), sharex=ax)
+    path = plan.path
+    ref_name, ref = _reference(plan)
+    pd, rd = m_to_mm(path.deviation_product_m), m_to_mm(ref.deviation_product_m)
     for j, (name, color) in enumerate((("feed", "tab:green"), ("contour", "tab:red"), ("depth", "tab:blue"))):
-        ax.plot(pk, pd[:, j], color=color, label=f"{name} planned")
-        ax.plot(rk, rd[:, j], color=color, ls=":", lw=1, label=f"{name} {ref_name}")
-    _corners(ax, doc)
+        ax.plot(path.k, pd[:, j], color=color, label=f"{name} planned")
+        ax.plot(ref.k, rd[:, j], color=color, ls=":", lw=1, label=f"{name} {ref_name}")
+    _corners(ax, plan)
     ax.set_ylabel("TCP deviation (mm, part frame)")
-    r = sm["baselines"][against] if sm.get("baselines", {}).get(against) else sm["baseline"]
-    ax.set_title(f"|dx|: planned max {sm['max_deviation_mm']:.3f} mm, mean {sm['mean_deviation_mm']:.3f} mm; "
-                 f"{ref_name} max {r['max_deviation_mm']:.3f}, mean {r['mean_deviation_mm']:.3f}", fontsize=10)
+    ax.set_title(f"|dx|: planned max {path.max_deviation_mm:.3f} mm, mean {path.mean_deviation_mm:.3f} mm; "
+                 f"{ref_name} max {ref.max_deviation_mm:.3f}, mean {ref.mean_deviation_mm:.3f}", fontsize=10)
     ax.legend(ncol=3, fontsize=8)
     ax.grid(alpha=0.3)
-    parts = doc["tcp_deviation_parts_mm"]
     for name, color in (("offset", "0.5"), ("weight", "tab:purple"), ("process", "tab:orange")):
-        bx.plot(pk, np.linalg.norm(_arr(parts[name]), axis=1), color=color, label=f"{name} part, planned")
-    bx.plot(rk, np.array([np.nan if x is None else x for x in ref["process_part_mm"]]), color="tab:orange", ls=":",
-            lw=1, label=f"process part, {ref_name}")
-    _corners(bx, doc)
+        bx.plot(path.k, path.measure_mm(name), color=color, label=f"{name} part, planned")
+    bx.plot(ref.k, ref.measure_mm("process"), color="tab:orange", ls=":", lw=1, label=f"process part, {ref_name}")
+    _corners(bx, plan)
     bx.set_xlabel("k (product DoF)")
     bx.set_ylabel("|part of dx| (mm)")
-    bx.set_title(f"by load ({sm.get('compliance_units', '?')} reading, {sm.get('force_model', '?')} force): the offset "
-                 "of Eq. 6 and the weight sag are static; the process part is what planning acts on", fontsize=9)
+    bx.set_title(f"by load ({plan.task.resource.compliance.units} reading, {plan.task.process.force_model} force): "
+                 "the offset of Eq. 6 and the weight sag are static; the process part is what planning acts on",
+                 fontsize=9)
     bx.legend(ncol=2, fontsize=8)
     bx.grid(alpha=0.3)
-    return _png(plt, fig)
+    return _png(fig)

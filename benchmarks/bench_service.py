@@ -2,10 +2,11 @@
 
 Starts `stiffmill serve` processes on 127.0.0.1 (multicast and gossip scouting off), sends the bundled
 example, and prints: the round trip per request, the worker's own compute time (import + plan + document)
-and their difference (target: median overhead < 5 ms); then the time for a batch of plans with 1 and 2
-workers on this machine.
+and their difference (target: median overhead < 5 ms); the wall time of the commands a user runs,
+`stiffmill request` against `stiffmill plan`, each writing all outputs (target: request <= plan + 0.5 s);
+then the time for a batch of plans with 1 and 2 workers on this machine.
 
-    python benchmarks/bench_service.py [--requests 20] [--batch 8]
+    python benchmarks/bench_service.py [--requests 20] [--batch 8] [--commands 3]
 """
 from __future__ import annotations
 
@@ -58,6 +59,31 @@ def stop(proc, client):
     proc.wait(30)
 
 
+def _wall(args: list[str]) -> float:
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "stiffmill.plugin.cli", *args], check=True, stdout=subprocess.DEVNULL,
+                   stderr=subprocess.DEVNULL, timeout=300)
+    return time.perf_counter() - t0
+
+
+def commands(runs: int, out: Path) -> None:
+    """`stiffmill request` (to a warm one-worker service) against `stiffmill plan`, alternating."""
+    proc, client = start(1)
+    ep = proc.args[proc.args.index("--listen") + 1]
+    try:
+        _wall(["request", str(PROJECT), "--connect", ep, "--out", str(out / "warm")])
+        local, remote = [], []
+        for i in range(runs):
+            local.append(_wall(["plan", str(PROJECT), "--out", str(out / f"plan{i}")]))
+            remote.append(_wall(["request", str(PROJECT), "--connect", ep, "--out", str(out / f"request{i}")]))
+    finally:
+        stop(proc, client)
+    lm, rm = statistics.median(local), statistics.median(remote)
+    print(f"commands, {runs} runs each, wall time with all outputs written: stiffmill plan median {lm:.2f} s "
+          f"(min {min(local):.2f}), stiffmill request median {rm:.2f} s (min {min(remote):.2f}); request - plan "
+          f"{rm - lm:+.2f} s (target <= +0.50 s)")
+
+
 def main(requests: int, batch: int) -> None:
     payload = zip_project(PROJECT)
     options = {"planner": "dp", "objective": "mean"}
@@ -74,7 +100,8 @@ def main(requests: int, batch: int) -> None:
             json.loads(body)
             decode.append(time.perf_counter() - t1)
             size = len(body)
-        over = [(r - c) * 1e3 for r, c in zip(rtt, compute)]
+        over = [(r - c) * 1e3 for r, c in zip(rtt, compute)] or [float("nan")]
+        rtt, compute, decode = rtt or [float("nan")], compute or [float("nan")], decode or [float("nan")]
         print(f"{requests} sequential requests (payload {len(payload)} bytes zipped, reply {size} bytes, DP mean): "
               f"round trip median {statistics.median(rtt) * 1e3:.1f} ms, worker compute (import + plan + document) median "
               f"{statistics.median(compute) * 1e3:.1f} ms; service overhead median {statistics.median(over):.2f} ms "
@@ -104,5 +131,11 @@ if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--requests", type=int, default=20)
     p.add_argument("--batch", type=int, default=8)
+    p.add_argument("--commands", type=int, default=3, help="runs of each command (0: skip)")
     a = p.parse_args()
+    if a.commands:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as d:
+            commands(a.commands, Path(d))
     main(a.requests, a.batch)

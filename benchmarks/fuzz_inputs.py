@@ -220,7 +220,7 @@ def _target_request(st):
 
     seed = {"request_id": "r-1", "options": {"planner": "dp", "objective": "mean", "seed": 3, "time_limit_s": 5.0,
                                              "k_step": 1.0, "dalpha_step_deg": 1.0, "compliance_units": "N.mm/deg",
-                                             "include_cost_map": True}}
+                                             "reply": "files", "program_name": "square"}}
     strategy = st.one_of(_json_mutation(st)(seed), _byte_mutation(st)(json.dumps(seed).encode()))
 
     def run(data: bytes):

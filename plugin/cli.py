@@ -3,8 +3,8 @@ with a one-line reason."""
 from __future__ import annotations
 
 import argparse
+import json
 import sys
-from pathlib import Path
 
 import numpy as np
 
@@ -75,7 +75,7 @@ def cmd_state(args) -> int:
 def cmd_plan(args) -> int:
     import time
 
-    from stiffmill.adapters.outputs import plan_files, write_outputs
+    from stiffmill.adapters.outputs import plan_files, program_name, write_outputs
     from stiffmill.core.planning.plan import PlanOptions, plan_task
 
     show = sys.stderr.isatty()
@@ -95,8 +95,7 @@ def cmd_plan(args) -> int:
                        k_step=args.k_step, dalpha_step_deg=args.dalpha_step_deg)
     plan = plan_task(tf.task, cfg, opts, progress)
     t1 = time.perf_counter()
-    name = Path(args.task).stem
-    files = plan_files(plan, name, {"import": round(t_import, 6)}, tf.warnings)
+    files = plan_files(plan, program_name(args.task), {"import": round(t_import, 6)}, tf.warnings)
     written = write_outputs(files, args.out)
     progress("output", 1.0)
     print(format_plan_summary(plan))
@@ -222,7 +221,7 @@ REQUEST_EXIT = """exit codes:
 
 
 def cmd_request(args) -> int:
-    from stiffmill.adapters.outputs import files_from_document, write_outputs
+    from stiffmill.adapters.outputs import program_name, write_outputs
     from stiffmill.plugin.client import PlannerClient
     from stiffmill.plugin.projects import pack_project
     from stiffmill.plugin.protocol import ServiceError
@@ -230,7 +229,7 @@ def cmd_request(args) -> int:
 
     # client mode: it reaches the workers whether it connects to a service directly or through a router
     cfg = zenoh_config("client", [], args.connect or ([] if args.config else [DEFAULT_ENDPOINT]), args.config)
-    options = {"planner": args.planner, "seed": args.seed, "time_limit_s": args.time_limit, "include_cost_map": True}
+    options = {"planner": args.planner, "seed": args.seed, "time_limit_s": args.time_limit}
     if args.objective:
         options["objective"] = args.objective
     if args.compliance_units:
@@ -254,11 +253,14 @@ def cmd_request(args) -> int:
         return 3
     with client:
         try:
-            doc, meta = client.request(payload, encoding, options, timeout_s=args.timeout, progress=progress)
+            # the worker draws every output from its plan; this side only writes them
+            files, meta = client.request_files(payload, encoding, options, program_name(args.task),
+                                               timeout_s=args.timeout, progress=progress)
         except ServiceError as exc:
             print(f"stiffmill: error: {exc.code}: {exc.message}", file=sys.stderr)
             return 2 if exc.code == "BAD_REQUEST" else 3
-    written = write_outputs(files_from_document(doc, Path(args.task).stem), args.out)
+    written = write_outputs(files, args.out)
+    doc = json.loads(files["plan.json"])
     sm = doc["summary"]
     print(f"planned by worker {meta.get('worker')} in {meta.get('planning_time_s', 0):.3f} s: max {sm['max_deviation_mm']:.3f} mm, "
           f"mean {sm['mean_deviation_mm']:.3f} mm (delta-alpha = 0: {sm['baseline']['max_deviation_mm']:.3f} / "

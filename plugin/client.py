@@ -122,6 +122,23 @@ class PlannerClient:
             if sub is not None:
                 sub.undeclare()
 
+    def request_files(self, payload: bytes, encoding: str, options: dict | None = None, program_name: str = "stiffmill",
+                      **kw) -> tuple[dict[str, bytes], dict]:
+        """Plan one project and receive every output file ``stiffmill plan`` writes (drawn by the worker
+        from its plan): ({file name: bytes}, reply attachment). Raises :class:`ServiceError` on an error
+        reply or a reply that is no sound zip of plain file names."""
+        from stiffmill.adapters.outputs import unpack_files
+
+        o = dict(options or {}, reply="files", program_name=program_name)
+        body, meta = self.request(payload, encoding, o, decode=False, **kw)
+        try:
+            files = unpack_files(body)
+        except ValueError as exc:
+            raise ServiceError("INTERNAL", f"the service's reply: {exc}", {"request_id": meta.get("request_id")}) from None
+        if "plan.json" not in files:
+            raise ServiceError("INTERNAL", "the service's reply holds no plan.json", {"request_id": meta.get("request_id")})
+        return files, meta
+
     def plan_file(self, path: str | Path, options: dict | None = None, **kw) -> tuple[dict, dict]:
         """Plan a project file: an AML project (sent zipped with the files it references), a zipped project
         (.amlx/.zip) or a JSON task.

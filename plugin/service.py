@@ -42,7 +42,7 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .protocol import ENCODING_JSON, PREFIX, ServiceError, error_body, keys, parse_meta
+from .protocol import ENCODING_JSON, ENCODING_ZIP, PREFIX, ServiceError, error_body, keys, parse_meta
 from .worker import DEFAULT_MAX_STATES
 
 __all__ = ["PlannerService", "clean_stale_dirs", "TMP_PREFIX"]
@@ -661,7 +661,7 @@ class PlannerService:
             return
         try:
             if sample is not None:
-                job.query.reply(job.query.key_expr, sample.payload.to_bytes(), encoding=ENCODING_JSON,
+                job.query.reply(job.query.key_expr, sample.payload.to_bytes(), encoding=sample.encoding,
                                 attachment=sample.attachment.to_bytes() if sample.attachment is not None else None)
             else:
                 job.query.reply_err(err_body, encoding=ENCODING_JSON)
@@ -727,7 +727,8 @@ class PlannerService:
         att = json.dumps({"request_id": job.request_id, "worker": worker.id, "planning_time_s": planning_s,
                           "compute_time_s": compute_s, "service_time_s": time.monotonic() - job.arrived}).encode()
         try:
-            job.query.reply(job.query.key_expr, doc, encoding=ENCODING_JSON, attachment=att)
+            encoding = ENCODING_ZIP if job.options.get("reply") == "files" else ENCODING_JSON
+            job.query.reply(job.query.key_expr, doc, encoding=encoding, attachment=att)
         except Exception:
             log.debug("reply failed", exc_info=True)
         finally:

@@ -4,8 +4,8 @@ Run as its own process so that a crash of a native library ends one request, not
 from the service: ``("plan", request_id, payload, encoding, options, workdir, max_states)`` or ``("stop",)``;
 ``workdir`` is an empty folder the service made for this request and removes when the request ends (also
 when this process is killed). Messages back: ``("progress", request_id, stage, fraction)``,
-``("done", request_id, plan_json_bytes, planning_s, compute_s)`` (compute_s: import, planning and the
-document together), ``("error", request_id, code, message, details)``. For INTERNAL, ``details`` holds the
+``("done", request_id, body, planning_s, compute_s)`` (the plan document or the zipped output files, see
+:func:`plan_request`; compute_s: import, planning and the body together), ``("error", request_id, code, message, details)``. For INTERNAL, ``details`` holds the
 traceback for the service's log; the service never sends it to the client.
 """
 from __future__ import annotations
@@ -50,10 +50,13 @@ def grid_states(task, k_step: float, dalpha_step_deg: float) -> int:
 
 def plan_request(payload: bytes, encoding: str, options: dict, progress=None, workdir=None,
                  max_states: int = DEFAULT_MAX_STATES) -> tuple[bytes, float]:
-    """Plan one request: (plan document as JSON bytes, planning seconds).
+    """Plan one request: (reply body, planning seconds). The body is the plan document as JSON, or with
+    ``options.reply = "files"`` all output files of ``stiffmill plan`` zipped (KRL program named
+    ``options.program_name``).
 
     Raises InputError (bad project or options: BAD_REQUEST), ServiceError or PlanningError.
     """
+    from stiffmill.adapters.outputs import pack_files, plan_files
     from stiffmill.adapters.plan_json import plan_json, plan_to_dict
     from stiffmill.core.planning.plan import PlanOptions, plan_task
 
@@ -66,7 +69,8 @@ def plan_request(payload: bytes, encoding: str, options: dict, progress=None, wo
     o = dict(options)
     task = with_compliance_units(task, o.pop("compliance_units", None), "options.compliance_units")
     cfg = o.pop("configuration", cfg)
-    include_map = bool(o.pop("include_cost_map", False))
+    reply = o.pop("reply", "plan")
+    program = o.pop("program_name", "stiffmill")
     o.pop("timeout_s", None)
     opts = PlanOptions(**o)
     states = grid_states(task, opts.k_step, opts.dalpha_step_deg)
@@ -77,8 +81,9 @@ def plan_request(payload: bytes, encoding: str, options: dict, progress=None, wo
                                           f"of {max_states:,}; use coarser steps",
                            {"field": "options", "states": min(states, 2 ** 63), "max_states": max_states})
     plan = plan_task(task, cfg, opts, progress)
-    doc = plan_to_dict(plan, include_cost_map=include_map, warnings=warnings)
-    return plan_json(doc).encode(), plan.planning_time_s
+    if reply == "files":
+        return pack_files(plan_files(plan, program, warnings=warnings)), plan.planning_time_s
+    return plan_json(plan_to_dict(plan, warnings=warnings)).encode(), plan.planning_time_s
 
 
 def worker_main(conn) -> None:

@@ -71,8 +71,8 @@ def test_plan_writes_outputs_all_or_nothing(square_path, tmp_path):
     r = _run("plan", str(bad), "--out", str(out))
     assert r.returncode == 2 and "nothing to plan" in r.stderr
     assert (out / "plan.json").read_bytes() == before
-    assert sorted(p.name for p in out.iterdir()) == ["costmap.png", "deviation.png", "joints.csv", "plan.json",
-                                                     "task.dat", "task.src"]
+    assert sorted(p.name for p in out.iterdir()) == ["costmap.npz", "costmap.png", "deviation.png", "joints.csv",
+                                                     "plan.json", "task.dat", "task.src"]
 
 
 def test_write_outputs_is_all_or_nothing(tmp_path):
@@ -100,7 +100,7 @@ def test_plan_an_aml_project_end_to_end(tmp_path):
     r = _run("plan", str(project), "--out", str(out))
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["costmap.png", "deviation.png", "joints.csv", "plan.json", "square.dat", "square.src"]
+    assert names == ["costmap.npz", "costmap.png", "deviation.png", "joints.csv", "plan.json", "square.dat", "square.src"]
     for png in ("costmap.png", "deviation.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     doc = json.loads((out / "plan.json").read_text())

@@ -15,6 +15,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from stiffmill.plugin.client import PlannerClient
@@ -389,7 +390,15 @@ def test_the_request_command_exit_codes(service, tmp_path):
     out = tmp_path / "out"
     r = run(str(PROJECT), "--out", str(out))
     assert r.returncode == 0, r.stderr
-    assert len(json.loads((out / "plan.json").read_text())["cost_map"]["dalpha_deg"]) == 73  # the 5 deg grid
+    assert np.load(out / "costmap.npz")["state_cost_mm"].shape == (401, 73)  # the 5 deg grid, drawn by the worker
+    assert sorted(p.name for p in out.iterdir()) == ["costmap.npz", "costmap.png", "deviation.png", "joints.csv",
+                                                     "plan.json", "square.dat", "square.src"]
+    local = tmp_path / "local"  # the same outputs as `stiffmill plan` with the same options
+    r = subprocess.run([sys.executable, "-m", "stiffmill.plugin.cli", "plan", str(PROJECT), "--out", str(local),
+                        "--dalpha-step-deg", "5"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    for name in ("joints.csv", "square.src", "square.dat"):
+        assert (out / name).read_bytes() == (local / name).read_bytes(), name
     r = run(str(PROJECT), "--out", str(tmp_path / "o2"), "--time-limit", "5000")  # over the schema's 3600 s
     assert r.returncode == 2 and "BAD_REQUEST" in r.stderr and "time_limit_s" in r.stderr
     task = json.loads(TASK.read_text())

@@ -55,7 +55,7 @@ def test_without_corner_stops_the_baseline_fails_at_the_corners(square):
 
 def test_plan_json_follows_the_schema(dp_plan):
     jsonschema = pytest.importorskip("jsonschema")
-    doc = json.loads(json.dumps(plan_to_dict(dp_plan, include_cost_map=True), allow_nan=False))
+    doc = json.loads(json.dumps(plan_to_dict(dp_plan), allow_nan=False))
     schema = json.loads(SCHEMA_PATH.read_text())
     jsonschema.Draft202012Validator.check_schema(schema)
     jsonschema.validate(doc, schema)
@@ -67,7 +67,7 @@ def test_plan_json_follows_the_schema(dp_plan):
     assert doc["summary"]["baseline"]["valid_motion"] is True
     assert len(doc["summary"]["baseline"]["stops"]) == 3
     assert doc["configuration"]["status"] == 2
-    assert len(doc["cost_map"]["state_cost_mm"]) == 401 and len(doc["cost_map"]["state_cost_mm"][0]) == 361
+    assert "cost_map" not in doc  # the grid is costmap.npz, its own file
     assert len(doc["baseline_path"]["rmp_path"]) == 401 + 3 * 90  # the turns at the three corner stops
     bad = dict(doc, rmp_path=[[0.0]])
     with pytest.raises(jsonschema.ValidationError):

@@ -1,0 +1,119 @@
+"""The output files of a plan, drawn from the Plan: the KRL program and joints.csv checked against Pinocchio's
+forward kinematics of the URDF, costmap.npz against single-state costs, and the zip the service sends them in."""
+from __future__ import annotations
+
+import csv
+import io
+import re
+import zipfile
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from stiffmill.adapters.krl import krl_program, parse_e6pos
+from stiffmill.adapters.outputs import (costmap_npz, joints_csv, pack_files, plan_files, program_name,
+                                        unpack_files, write_outputs)
+from stiffmill.core.cost import state_cost
+from stiffmill.core.frames import euler_zyx
+from stiffmill.core.planning.plan import PlanOptions, plan_task
+
+
+@pytest.fixture(scope="module")
+def plan(square):
+    return plan_task(square.task, square.configuration, PlanOptions(dalpha_step_deg=5))
+
+
+@pytest.fixture(scope="module")
+def fk(urdf_text, square):
+    """The TCP in the base frame by Pinocchio's FK of the URDF composed with the tool, mm."""
+    model = pin.buildModelFromXML(urdf_text)
+    data = model.createData()
+    fid = model.getFrameId("tool0")
+    tool = square.task.resource.tool.flange_to_tcp
+
+    def tcp_mm(q_rad):
+        pin.framesForwardKinematics(model, data, np.asarray(q_rad, dtype=float))
+        t = data.oMf[fid].homogeneous @ tool
+        t[:3, 3] *= 1e3
+        return t
+    return tcp_mm
+
+
+def test_krl_poses_are_the_fk_of_the_joint_path(plan, fk):
+    src, dat = krl_program(plan, "square")
+    points = dict(re.findall(r"DECL E6POS (XP\d+)=(\{[^}]*\})", dat))
+    q = plan.path.q
+    assert len(points) == len(q) and src.count("LIN XP") == len(q)
+    for i in range(0, len(q), 7):
+        p = parse_e6pos(points[f"XP{i + 1}"])
+        t = fk(q[i])
+        np.testing.assert_allclose([p["X"], p["Y"], p["Z"]], t[:3, 3], atol=1e-3)  # printed to 0.1 um
+        np.testing.assert_allclose(euler_zyx(*np.radians([p["A"], p["B"], p["C"]])), t[:3, :3], atol=1e-5)
+        assert p["T"] == sum(1 << j for j in range(6) if q[i, j] < 0)  # KUKA Turn: bit j for a negative axis
+    # the exact stops where the plan turns the spindle at a corner, approximated moves elsewhere
+    stops = [i for i in range(1, len(q)) if plan.path.k[i] == plan.path.k[i - 1]]
+    lines = [ln for ln in src.splitlines() if ln.strip().startswith("LIN XP")]
+    for i in stops:
+        assert "C_DIS" not in lines[i - 1]
+    assert f"$VEL.CP = {plan.task.process.cutting.feed_rate_m_s:g}" in src
+
+
+def test_joints_csv_rows_are_the_path(plan, fk, square):
+    rows = list(csv.DictReader(io.StringIO(joints_csv(plan))))
+    assert len(rows) == plan.path.k.size
+    edge0 = square.task.product.edges[0]
+    r = rows[0]
+    q = np.radians([float(r[f"A{j}_deg"]) for j in range(1, 7)])
+    # the first sample sits on the first corner of the square, whatever the spindle heading
+    np.testing.assert_allclose(fk(q)[:3, 3], edge0.start * 1e3, atol=1e-3)
+    assert float(r["k"]) == 0.0 and float(r["cost_mm"]) == pytest.approx(plan.path.cost_mm[0], abs=1e-6)
+
+
+def test_costmap_npz_holds_the_grid_and_the_paths(plan, square):
+    z = np.load(io.BytesIO(costmap_npz(plan)), allow_pickle=False)
+    assert z["state_cost_mm"].shape == (401, 73) == z["validity"].shape
+    assert z["k"].tolist() == list(np.arange(401.0)) and z["dalpha_deg"][[0, -1]].tolist() == [-180.0, 180.0]
+    for i, j in ((0, 0), (150, 20), (400, 72)):  # the grid against the single-state cost of Eq. 6-11
+        one = state_cost(square.task, z["k"][i], np.radians(z["dalpha_deg"][j]), square.configuration)
+        assert z["state_cost_mm"][i, j] == pytest.approx(one.cost_m * 1e3, rel=1e-9)
+    np.testing.assert_array_equal(z["planned_k"], plan.path.k)
+    assert "constant_heading_k" in z.files and np.all(z["delta_alpha_zero_dalpha_deg"][:101] == 0)
+
+
+def test_plan_files_and_their_zip(plan, tmp_path):
+    files = plan_files(plan, "square", warnings=["w1"])
+    assert sorted(files) == ["costmap.npz", "costmap.png", "deviation.png", "joints.csv", "plan.json",
+                             "square.dat", "square.src"]
+    back = unpack_files(pack_files(files))
+    assert sorted(back) == sorted(files)
+    for name, content in files.items():
+        assert back[name] == (content.encode() if isinstance(content, str) else content)
+    written = write_outputs(back, tmp_path)
+    assert len(written) == 7 and b'"warnings":["w1"]' in (tmp_path / "plan.json").read_bytes()
+
+
+def _zip(members: dict) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as z:
+        for n, c in members.items():
+            z.writestr(n, c)
+    return buf.getvalue()
+
+
+@pytest.mark.parametrize("data, words", [
+    (b"not a zip", "not a zip"),
+    (_zip({"../escape.txt": "x"}), "no plain file name"),
+    (_zip({"sub/a.txt": "x"}), "no plain file name"),
+    (_zip({f"f{i}.txt": "x" for i in range(40)}), "more than 32"),
+    (_zip({"big.bin": b"0" * 5000}), "more than 4096 bytes"),
+])
+def test_unpack_refuses_what_is_no_output_bundle(data, words):
+    with pytest.raises(ValueError, match=words):
+        unpack_files(data, limit_bytes=4096)
+
+
+def test_program_name_is_one_rule_for_plan_and_request():
+    assert program_name("examples/square/square.aml") == "square"
+    assert program_name("/x/my part (v2).amlx") == "my_part__v2_"
+    assert program_name("...aml") == "stiffmill" and len(program_name("a" * 100 + ".json")) == 64
