@@ -11,6 +11,7 @@ on the edge or on the product. See ``examples/square/task.json``.
 """
 from __future__ import annotations
 
+import difflib
 import json
 import json.decoder
 import json.scanner
@@ -111,14 +112,30 @@ def _line_of(obj, key: str | None = None) -> int | None:
     return s.count("\n", 0, pos) + 1
 
 
+_NOTE_KEYS = ("comment", "description")  # free text for people, allowed in any object of a task
+
+
 class _Doc:
     """A JSON object with the path of names that leads to it, for error messages."""
 
-    def __init__(self, data, path: str, source: str):
+    def __init__(self, data, path: str, source: str, registry: list | None = None):
         self.source, self.path = source, path
         if not isinstance(data, dict):
             raise InputError(self.field(), data, "must be a JSON object")
         self.data = data
+        self.asked: set = set()  # the keys the reader looked for: what is left over is unknown
+        self.registry = [] if registry is None else registry  # every object of one document
+        self.registry.append(self)
+
+    def child(self, data, path: str) -> "_Doc":
+        """Another object of the same document (an item of a list)."""
+        return _Doc(data, path, self.source, self.registry)
+
+    def _misspelt(self, key: str) -> str | None:
+        """The key written here that ``key`` was probably meant by (close, and not asked for itself)."""
+        left = [k for k in self.data if isinstance(k, str) and k not in self.asked]
+        close = difflib.get_close_matches(key, left, n=1, cutoff=0.75)
+        return close[0] if close else None
 
     def field(self, key: str | None = None, label: str = "", obj=None) -> str:
         """``file:line: path.key`` of a member (or of this object), as messages name it."""
@@ -131,14 +148,34 @@ class _Doc:
         return self.field()
 
     def get(self, key, default=...):
+        self.asked.add(key)
         if key not in self.data:
             if default is ...:
-                raise InputError(self.field(key), None, "is missing")
+                typo = self._misspelt(key)
+                if typo is not None:  # at the line of the misspelt key
+                    line = _line_of(self.data, typo)
+                    name = ".".join(p for p in (self.path, key) if p)
+                    raise InputError(f"{self.source}" + (f":{line}" if line else "") + f": {name}", InputError.NO_VALUE,
+                                     f"is missing; the task has {typo!r} here: did you mean {key!r}?")
+                raise InputError(self.field(key), InputError.NO_VALUE, "is missing")
             return default
         return self.data[key]
 
     def sub(self, key) -> "_Doc":
-        return _Doc(self.get(key), f"{self.path}.{key}" if self.path else key, self.source)
+        return _Doc(self.get(key), f"{self.path}.{key}" if self.path else key, self.source, self.registry)
+
+    def unknown_keys(self) -> list[str]:
+        """Warnings for the keys of every object of this document that the reader never looked for."""
+        out = []
+        for doc in self.registry:
+            for key in doc.data:
+                if key in doc.asked or key in _NOTE_KEYS:
+                    continue
+                close = difflib.get_close_matches(str(key), [k for k in doc.asked if k not in doc.data], n=1,
+                                                  cutoff=0.75)
+                out.append(f"{doc.field(str(key))}: unknown key, ignored"
+                           + (f"; did you mean {close[0]!r}?" if close else ""))
+        return out
 
     def number(self, key, default=...):
         v = self.get(key, default)
@@ -204,6 +241,7 @@ def _material(proc: _Doc, source: str) -> Material:
             raise InputError(proc.field("material"), exc.value, exc.problem) from None
     m = proc.sub("material")
     known = {"name", "kc1_1_n_mm2", "mc", "radial_ratio", "axial_ratio", "source"}
+    m.asked |= known
     unknown = sorted(set(m.data) - known)
     if unknown:
         raise InputError(m.field(unknown[0]), m.data[unknown[0]], f"unknown field; use {', '.join(sorted(known))}")
@@ -223,7 +261,7 @@ def _edges(prod: _Doc) -> list[Edge]:
         raise InputError(prod.field("edges"), edges_raw, "must be a non-empty list of edges")
     edges, n = [], len(edges_raw)
     for i, e in enumerate(edges_raw):
-        d = _Doc(e, f"{prod.path}.edges[{i}]", prod.source)
+        d = prod.child(e, f"{prod.path}.edges[{i}]")
         name = str(d.get("name", f"{i + 1}"))
         label = edge_label(i, n, name)
         feed = d.get("feed_dir", None)
@@ -254,7 +292,7 @@ def _product(prod: _Doc) -> ProductModel:
             if exc.field.startswith(prod.source):
                 raise
             raise prod.error(exc.field.rsplit(".", 1)[-1], exc) from None
-        d = _Doc(prod.get("edges")[number - 1], f"{prod.path}.edges[{number - 1}]", prod.source)
+        d = prod.child(prod.get("edges")[number - 1], f"{prod.path}.edges[{number - 1}]")
         e = edges[number - 1]
         raise InputError(d.field("tool_dir", edge_label(number - 1, len(edges), e.name)), d.get("tool_dir"),
                          f"the tool points upward (world z component {e.tool_dir[2]:.3g} > 0.1, against gravity: a "
@@ -299,7 +337,8 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
         proc = root.sub("process")
         cutting = _cutting(proc)
         fc = proc.get("frame_constraints", {})
-        fc_doc = _Doc(fc, f"{proc.path}.frame_constraints", source)
+        fc_doc = proc.child(fc, f"{proc.path}.frame_constraints")
+        fc_doc.asked |= set(AXES)
         unknown = set(fc) - set(AXES)
         if unknown:
             raise InputError(fc_doc.field(), sorted(unknown)[0], f"unknown axis; use {', '.join(AXES)}")
@@ -354,33 +393,45 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
         cfg = resd.get("configuration", 2)
         if isinstance(cfg, bool) or not isinstance(cfg, int) or not 0 <= cfg <= 7:
             raise InputError(resd.field("configuration"), cfg, "must be a KUKA Status 0..7")
-        return LoadedTask(MillingTask(product, process, resource, str(root.get("name", "")), cfg), source)
+        task = MillingTask(product, process, resource, str(root.get("name", "")), cfg)
+        return LoadedTask(task, source, root.unknown_keys())
     except InputError as exc:
         if exc.field.startswith(source):
             raise
         raise InputError(f"{source}: {exc.field}", exc.value, exc.problem) from None
 
 
+def parse_task_text(text: str, source: str = "<task>"):
+    """The JSON document of a task's text (objects that know their lines); a syntax error is an
+    :class:`InputError` naming ``source`` and the line."""
+    try:
+        return parse_task_json(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{source}:{exc.lineno}", InputError.NO_VALUE,
+                         f"is not valid JSON at column {exc.colno}: {exc.msg}") from None
+    except (RecursionError, ValueError):  # nested too deeply, a number of too many digits
+        raise InputError(source, InputError.NO_VALUE, "is not valid JSON: nested too deeply or a number too long") from None
+
+
+def task_text(data: bytes, source: str) -> str:
+    """A JSON task's bytes as text (UTF-8, as JSON files are)."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(source, InputError.NO_VALUE, f"is not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at "
+                                                      f"offset {exc.start}); JSON files are UTF-8") from None
+
+
 def task_from_text(text: str, source: str = "<task>", base_dir: Path | None = None) -> LoadedTask:
     """A task from ``stiffmill.task/1`` JSON text; errors name ``source``, the line and the field."""
-    try:
-        data = parse_task_json(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{source}:{exc.lineno}", f"line {exc.lineno} column {exc.colno}",
-                         f"is not valid JSON: {exc.msg}") from None
-    except RecursionError:
-        raise InputError(source, None, "is not valid JSON: nested too deeply") from None
-    return task_from_dict(data, source, base_dir)
+    return task_from_dict(parse_task_text(text, source), source, base_dir)
 
 
 def load_task(path: str | Path) -> LoadedTask:
     """Read a ``stiffmill.task/1`` JSON file."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        data = p.read_bytes()
     except OSError as exc:
-        raise InputError(str(p), None, f"cannot be read: {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(str(p), None, f"is not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset "
-                                       f"{exc.start}); JSON files are UTF-8") from None
-    return task_from_text(text, str(p), p.parent)
+        raise InputError(str(p), InputError.NO_VALUE, f"cannot be read: {exc.strerror}") from None
+    return task_from_text(task_text(data, str(p)), str(p), p.parent)

@@ -23,14 +23,17 @@ class InputError(StiffmillError, ValueError):
     value : object
         The offending value (shown with ``repr``).
     problem : str
-        What is wrong with it, phrased so that the message reads "field = value: problem".
+        What is wrong with it, phrased so that the message reads "field = value: problem" (or
+        "field: problem" when ``value`` is :attr:`NO_VALUE`, for a field that is not there at all).
     """
+
+    NO_VALUE: object = type("NoValue", (), {"__repr__": lambda self: "<no value>"})()
 
     def __init__(self, field: str, value: object, problem: str):
         self.field = field
         self.value = value
         self.problem = problem
-        super().__init__(f"{field} = {value!r}: {problem}")
+        super().__init__(f"{field}: {problem}" if value is InputError.NO_VALUE else f"{field} = {value!r}: {problem}")
 
 
 class ShapeError(InputError):

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import copy
 import io
-import json
 import os
 import stat as stat_mod
 import struct
@@ -205,19 +204,20 @@ def _import_zip_folder(files: list[Path], folder: Path, label: str):
     return import_aml(amls[0])
 
 
-def _json_task(payload: bytes, label: str):
+def _json_task(payload: bytes, label: str, warnings: list | None):
+    """A JSON task sent as bytes: read as a file would be (errors with the line), its robot a bundled one."""
     from stiffmill.adapters.resource_files import bundled_robots
-    from stiffmill.adapters.task_files import task_from_dict
+    from stiffmill.adapters.task_files import parse_task_text, task_from_dict, task_text
 
-    try:
-        doc = json.loads(payload)
-    except (ValueError, RecursionError) as exc:  # JSONDecodeError, UnicodeDecodeError, too many digits
-        raise ProjectError(label, f"the JSON task is not JSON ({exc})") from None
-    robot = (doc.get("resource") or {}).get("robot") if isinstance(doc, dict) else None
-    if robot not in bundled_robots():
+    doc = parse_task_text(task_text(payload, label), label)
+    resource = doc.get("resource") if isinstance(doc, dict) else None
+    robot = resource.get("robot") if isinstance(resource, dict) else None
+    if not isinstance(robot, str) or robot not in bundled_robots():
         raise ProjectError(label, f"resource.robot = {robot!r}: a JSON task sent as bytes must name a bundled robot "
                                   f"({', '.join(bundled_robots())})")
-    tf = task_from_dict(doc, "<request>", None)
+    tf = task_from_dict(doc, label, None)
+    if warnings is not None:
+        warnings.extend(tf.warnings)
     return tf.task
 
 
@@ -253,7 +253,7 @@ def load_project(source: str | Path | bytes, encoding: str | None = None, *, wor
         if len(payload) > limits.max_bytes:
             raise ProjectError(label, f"is {len(payload)} bytes, over the {limits.max_bytes} byte limit for a project")
         if kind == "json":
-            return _json_task(payload, label)
+            return _json_task(payload, label, warnings)
     else:
         path = Path(source)
         payload, kind, label = None, project_kind(path, encoding), str(source)
@@ -263,6 +263,8 @@ def load_project(source: str | Path | bytes, encoding: str | None = None, *, wor
             from stiffmill.adapters.task_files import load_task
 
             tf = load_task(path)
+            if warnings is not None:
+                warnings.extend(tf.warnings)
             return tf.task
         if kind == "aml":
             imp = import_aml(path)

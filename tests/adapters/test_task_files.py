@@ -231,3 +231,35 @@ def test_a_robot_folder_with_a_latin_1_urdf(tmp_path, doc):
         assert str(exc).startswith(f"{p}:1: resource.robot = 'robot': a file of this robot folder is not UTF-8")
     else:
         assert tf.task.resource.robot.kinematics.joint_names[0] == "joint_a1"
+
+
+def test_a_misspelt_key_gets_did_you_mean_at_its_line(tmp_path, doc):
+    text = json.dumps(doc, indent=2).replace('"spindle_speed_rpm"', '"spindle_sped_rpm"')
+    line = next(i for i, ln in enumerate(text.splitlines(), 1) if "spindle_sped_rpm" in ln)
+    p = _write(tmp_path, text)
+    with pytest.raises(InputError) as exc:
+        load_task(p)
+    assert str(exc.value) == (f"{p}:{line}: process.spindle_speed_rpm: is missing; the task has 'spindle_sped_rpm' "
+                              "here: did you mean 'spindle_speed_rpm'?")
+
+
+def test_unknown_keys_are_warnings_with_their_lines(tmp_path, doc):
+    doc["note"] = "made by hand"  # "comment" and "description" are the keys for notes, anywhere
+    doc["product"]["description"] = "the paper's square"
+    doc["process"].pop("milling_mode", None)
+    doc["process"]["milling_mod"] = "up"  # an optional key misspelt: the default would silently apply
+    doc["product"]["edges"][2]["colour"] = "red"
+    text = json.dumps(doc, indent=2)
+    lines = {k: next(i for i, ln in enumerate(text.splitlines(), 1) if f'"{k}"' in ln)
+             for k in ("note", "milling_mod", "colour")}
+    p = _write(tmp_path, text)
+    tf = load_task(p)
+    assert tf.task.process.cutting.milling_mode == "down"
+    assert sorted(tf.warnings) == sorted([
+        f"{p}:{lines['note']}: note: unknown key, ignored",
+        f"{p}:{lines['milling_mod']}: process.milling_mod: unknown key, ignored; did you mean 'milling_mode'?",
+        f"{p}:{lines['colour']}: product.edges[2].colour: unknown key, ignored"])
+    clean = json.loads(json.dumps(doc))
+    for d in (clean, clean["process"], clean["product"]["edges"][2]):
+        d.pop(next(k for k in ("note", "milling_mod", "colour") if k in d))
+    assert load_task(_write(tmp_path, clean)).warnings == []  # the example itself has no unknown key

@@ -13,7 +13,7 @@ import pytest
 
 from stiffmill.core.errors import InputError
 from stiffmill.plugin import projects
-from stiffmill.plugin.projects import ENCODING_ZIP, ProjectLimits, extract_zip, load_project, zip_project
+from stiffmill.plugin.projects import ENCODING_JSON, ENCODING_ZIP, ProjectLimits, extract_zip, load_project, zip_project
 
 REPO = Path(__file__).resolve().parents[2]
 PROJECT = REPO / "examples" / "square" / "square.aml"
@@ -166,3 +166,31 @@ def test_one_loader_reads_the_three_kinds_alike():
     assert zipped.process.force_product_n.tolist() == imp.task.process.force_product_n.tolist()
     task = load_project(REPO / "examples" / "square" / "task.json")
     assert task.product.k_max == imp.task.product.k_max
+
+
+def test_a_json_task_sent_as_bytes_reads_as_the_file_does(tmp_path):
+    """Over the service, a JSON task's errors keep their lines and its unknown keys their warnings."""
+    import json
+
+    text = (REPO / "examples" / "square" / "task.json").read_text()
+    doc = json.loads(text)
+    doc["process"]["feed_rate_mm_s"] = -5
+    doc["process"]["spindle_rpm"] = 1000
+    bad = json.dumps(doc, indent=2)
+    line = next(i for i, ln in enumerate(bad.splitlines(), 1) if '"feed_rate_mm_s"' in ln)
+    f = tmp_path / "t.json"
+    f.write_text(bad)
+    with pytest.raises(InputError) as local:
+        load_project(f)
+    with pytest.raises(InputError) as remote:
+        load_project(bad.encode(), ENCODING_JSON)
+    assert str(local.value).startswith(f"{f}:{line}: process.feed_rate_mm_s = -5")
+    assert str(remote.value) == str(local.value).replace(str(f), "payload")
+    with pytest.raises(InputError, match=r"payload:1: is not valid JSON at column 2"):
+        load_project(b"{,}", ENCODING_JSON)
+    with pytest.raises(InputError, match="payload: is not UTF-8 text"):
+        load_project(b'{"a": "\xff"}', ENCODING_JSON)
+    doc["process"]["feed_rate_mm_s"] = 5
+    warnings: list = []
+    load_project(json.dumps(doc).encode(), ENCODING_JSON, warnings=warnings)
+    assert warnings == ["payload:1: process.spindle_rpm: unknown key, ignored"]
