@@ -49,7 +49,8 @@ from urllib.parse import unquote, urlparse
 import numpy as np
 
 from stiffmill.core.compliance import COEFFICIENT_NAMES, JointCompliance
-from stiffmill.core._checks import RangeError, Shown
+from stiffmill.core._checks import Shown
+from stiffmill.core.errors import RangeError
 from stiffmill.core.errors import InputError
 from stiffmill.core.force import CuttingParameters, material, material_with
 from stiffmill.core.frames import rpy_matrix, transform

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import InputError, ShapeError
+from .errors import InputError, RangeError, ShapeError
 
-__all__ = ["finite_array", "finite_scalar", "unit_vector", "in_range", "RangeError", "Shown", "plain",
+__all__ = ["finite_array", "finite_scalar", "unit_vector", "in_range", "Shown", "plain",
            "fmt_number", "fmt_vector"]
 
 
@@ -104,27 +104,6 @@ def unit_vector(field: str, value) -> np.ndarray:
     if n < 1e-12:
         raise InputError(field, plain(value), "has zero length; a direction is needed")
     return v / n
-
-
-class RangeError(InputError):
-    """A value outside its plausible range.
-
-    Besides ``field``, ``value`` and ``problem``, it carries ``what`` (the quantity, e.g.
-    ``"depth of cut a_p"``), ``limits`` (e.g. ``"0.001..100 mm"``) and ``detail``: the problem without
-    the value in the field's own unit, for importers that show the value as the user wrote it
-    (``DepthOfCut = 2000 mm: outside the plausible range 0.001..100 mm of the depth of cut a_p``).
-    ``shown`` is the value in the unit of the range, where that differs from the field's (SI) unit;
-    ``context`` says how the value was derived, for ranges of derived quantities; ``in_unit`` is the
-    value in the unit of the range (always set by :func:`in_range`).
-    """
-
-    def __init__(self, field: str, value: object, what: str, limits: str, shown: str | None = None,
-                 hint: str = "", context: str | None = None, in_unit: str | None = None):
-        self.what, self.limits = what, limits
-        self.in_unit = in_unit or shown  # the value in the unit of the range, e.g. "2000 mm"
-        self.detail = ((f"{context}, " if context else "") + f"outside the plausible range {limits} of the {what}"
-                       + (f"; {hint}" if hint else ""))
-        super().__init__(field, value, (f"is {shown}, " if shown else "") + self.detail)
 
 
 def in_range(field: str, value, lo: float, hi: float, what: str, *, unit: str = "", scale: float = 1.0,

@@ -6,7 +6,7 @@ where it came from.
 """
 from __future__ import annotations
 
-__all__ = ["StiffmillError", "InputError", "ShapeError", "PlanningError", "FmuBuildError"]
+__all__ = ["StiffmillError", "InputError", "RangeError", "ShapeError", "PlanningError", "FmuBuildError"]
 
 
 class StiffmillError(Exception):
@@ -34,6 +34,27 @@ class InputError(StiffmillError, ValueError):
         self.value = value
         self.problem = problem
         super().__init__(f"{field}: {problem}" if value is InputError.NO_VALUE else f"{field} = {value!r}: {problem}")
+
+
+class RangeError(InputError):
+    """A value outside its plausible range.
+
+    Besides ``field``, ``value`` and ``problem``, it carries ``what`` (the quantity, e.g.
+    ``"depth of cut a_p"``), ``limits`` (e.g. ``"0.001..100 mm"``) and ``detail``: the problem without
+    the value in the field's own unit, for importers that show the value as the user wrote it
+    (``DepthOfCut = 2000 mm: outside the plausible range 0.001..100 mm of the depth of cut a_p``).
+    ``shown`` is the value in the unit of the range, where that differs from the field's (SI) unit;
+    ``context`` says how the value was derived, for ranges of derived quantities; ``in_unit`` is the
+    value in the unit of the range (always set by :func:`~stiffmill.core._checks.in_range`).
+    """
+
+    def __init__(self, field: str, value: object, what: str, limits: str, shown: str | None = None,
+                 hint: str = "", context: str | None = None, in_unit: str | None = None):
+        self.what, self.limits = what, limits
+        self.in_unit = in_unit or shown  # the value in the unit of the range, e.g. "2000 mm"
+        self.detail = ((f"{context}, " if context else "") + f"outside the plausible range {limits} of the {what}"
+                       + (f"; {hint}" if hint else ""))
+        super().__init__(field, value, (f"is {shown}, " if shown else "") + self.detail)
 
 
 class ShapeError(InputError):

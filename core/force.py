@@ -47,8 +47,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._checks import RangeError, finite_scalar, fmt_number, in_range, plain, unit_vector
-from .errors import InputError
+from ._checks import finite_scalar, fmt_number, in_range, plain, unit_vector
+from .errors import InputError, RangeError
 
 __all__ = [
     "Material", "MATERIALS", "material", "material_with", "MATERIAL_COEFFICIENTS", "CuttingParameters",

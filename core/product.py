@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import RangeError, Shown, finite_array, finite_scalar, fmt_number, fmt_vector, plain, unit_vector
-from .errors import InputError
+from ._checks import Shown, finite_array, finite_scalar, fmt_number, fmt_vector, plain, unit_vector
+from .errors import InputError, RangeError
 from .frames import frame_from_axes
 
 __all__ = ["Edge", "ProductModel", "Workpiece", "edge_label"]
@@ -80,7 +80,7 @@ class Edge:
     allow_upward_tool : bool
         Accept a tool pointing upward on this edge (see :class:`ProductModel`).
 
-    Plausible ranges: the edge is 0.01 mm .. 20 m long (a :class:`~._checks.RangeError` otherwise).
+    Plausible ranges: the edge is 0.01 mm .. 20 m long (a :class:`~stiffmill.core.errors.RangeError` otherwise).
     """
 
     start: np.ndarray

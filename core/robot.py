@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _kernel
-from ._checks import RangeError, Shown, finite_array, finite_scalar, fmt_number, plain
-from .errors import InputError, ShapeError
+from ._checks import Shown, finite_array, finite_scalar, fmt_number, plain
+from .errors import InputError, ShapeError, RangeError
 from .frames import invert
 
 __all__ = [

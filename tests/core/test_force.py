@@ -267,7 +267,7 @@ _OK = dict(spindle_speed_rpm=1000, feed_rate_m_s=0.005, depth_of_cut_m=0.001, te
     ("teeth", 101, None, "1..100"),
 ])
 def test_absurd_cutting_parameters_name_field_value_and_range(field, value, shown, limits):
-    from stiffmill.core._checks import RangeError
+    from stiffmill.core.errors import RangeError
 
     with pytest.raises(RangeError) as exc:
         CuttingParameters(**{**_OK, field: value})
@@ -289,7 +289,7 @@ def test_the_ranges_hold_their_ends():
 
 
 def test_an_absurd_feed_per_tooth_is_refused():
-    from stiffmill.core._checks import RangeError
+    from stiffmill.core.errors import RangeError
 
     with pytest.raises(RangeError, match=r"gives f_z = 30,000 mm per tooth at 2000 mm/s, 1 rpm and 4 teeth, outside "
                                          r"the plausible range 0.00001..10 mm of the feed per tooth") as exc:

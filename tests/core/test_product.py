@@ -80,7 +80,7 @@ def test_bad_product():
 # ---- plausible ranges, upward tools, messages ---------------------------------------------------------
 
 def test_edge_length_range():
-    from stiffmill.core._checks import RangeError
+    from stiffmill.core.errors import RangeError
 
     Edge([0, 0, 0], [1e-5, 0, 0], [0, 0, -1])  # 0.01 mm: the shortest
     Edge([0, 0, 0], [20.0, 0, 0], [0, 0, -1])  # 20 m: the longest
@@ -114,7 +114,7 @@ def test_a_horizontal_or_slightly_raised_tool_is_not_upward():
 
 
 def test_l_range():
-    from stiffmill.core._checks import RangeError
+    from stiffmill.core.errors import RangeError
 
     with pytest.raises(RangeError, match=r"product.l = 1000000000000.0: outside the plausible range 0.1..10,000"):
         ProductModel((E1,), l=1e12)

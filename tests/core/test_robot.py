@@ -130,7 +130,7 @@ def test_urdfdom_messages_do_not_reach_stderr(capfd):
 def test_tool_ranges(resource):
     from dataclasses import replace
 
-    from stiffmill.core._checks import RangeError
+    from stiffmill.core.errors import RangeError
 
     tool = resource.tool
     with pytest.raises(RangeError, match=r"tool.mass_kg = 40200.0: outside the plausible range 0..2000 kg"):

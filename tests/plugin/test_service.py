@@ -190,7 +190,7 @@ def test_bad_requests_get_their_codes_while_a_good_one_succeeds(service, tmp_pat
         code, msg = f_import.result(60)
         assert code == "BAD_REQUEST" and "holds no milling task" in msg
         code, msg = f_json.result(60)
-        assert code == "BAD_REQUEST" and "not JSON" in msg
+        assert code == "BAD_REQUEST" and msg.startswith("payload:1: is not valid JSON at column 2")
         code, msg = f_zip.result(60)
         assert code == "BAD_REQUEST" and re.search("corrupt zip archive|CRC mismatch|unpacks to", msg), msg
         code, msg = f_notzip.result(60)
