@@ -204,8 +204,10 @@ def _state_cost_flat(task: MillingTask, k: np.ndarray, da: np.ndarray, configura
     cost, dev, tau_out, dq_out = np.full(n, np.nan), nan3.copy(), nan6.copy(), nan6.copy()
     q_out = np.where(reach[:, None], q_all, np.nan)
     r_world_base = res.world_in_base[:3, :3]
-    r_product = task.product.rotation(k)
-    force_base = task.process.force_world(r_product) @ r_world_base.T
+    # the process force is given in the feed frame (feed, cross-feed, tool axis); on an edge that is the
+    # product frame, on a toolpath the frame of the path tangent (none inside the links between cuts)
+    r_feed = task.product.feed_rotation(k)
+    force_base = (task.process.force_world(r_feed) * task.product.cutting(k)[:, None]) @ r_world_base.T
 
     idx = np.flatnonzero(in_limits)
     split = DeviationParts(nan3.copy(), nan3.copy(), nan3.copy()) if parts else None
@@ -215,9 +217,9 @@ def _state_cost_flat(task: MillingTask, k: np.ndarray, da: np.ndarray, configura
         if parts:
             for f, v in zip(fields(DeviationParts), pieces):
                 getattr(split, f.name)[idx] = v
-    # dx in the product frame: R_base_product^T dx, with R_base_product = R_base_world R_world_product
-    r_base_product = r_world_base @ r_product
-    dev_product = np.einsum("nji,nj->ni", r_base_product, dev)
+    # dx in the part's terms (feed, contour, depth): R_base_feed^T dx, with R_base_feed = R_base_world R_world_feed
+    r_base_feed = r_world_base @ r_feed
+    dev_product = np.einsum("nji,nj->ni", r_base_feed, dev)
     return StateCosts(k, da, cost, dev, q_out, tau_out, dq_out, force_base, status, configuration, dev_product, split)
 
 

@@ -231,6 +231,39 @@ class ProductModel:
         t[..., 3, 3] = 1.0
         return t
 
+    # ---- the interface the RMP space uses, shared with the toolpath product (core/path_product.py) ----
+    @property
+    def corner_angles(self) -> np.ndarray:
+        """(n - 1,) angle phi_m (rad) the product frame turns about the tool axis at corner m (k = m l)."""
+        rots = self._rotations
+        rel = np.swapaxes(rots[:-1], -1, -2) @ rots[1:]
+        return np.arctan2(rel[:, 1, 0], rel[:, 0, 0])
+
+    #: the tool may stop at a corner to turn about its axis (seed Figure 9)
+    stops_at_corners = True
+
+    @property
+    def corner_k(self) -> np.ndarray:
+        """(n - 1,) k of the corners, m l."""
+        return np.arange(1, self.n) * self.l
+
+    def feed_rotation(self, k) -> np.ndarray:
+        """Rotation world <- feed frame; on an edge the product frame is the feed frame (x = feed)."""
+        return self.rotation(k)
+
+    def cutting(self, k) -> np.ndarray:
+        """1.0 everywhere: the edges are cut end to end."""
+        return np.ones(np.shape(k))
+
+    def is_link(self, k) -> np.ndarray:
+        """False everywhere: the edges join without links (a toolpath's segments have them)."""
+        return np.zeros(np.shape(k), dtype=bool)
+
+    def seconds_per_k(self, k_to, feed_m_s: float) -> np.ndarray:
+        """Time (s) the feed ``feed_m_s`` needs per unit of k on the edge the stretch ending at ``k_to`` lies on."""
+        lengths = np.array([e.length for e in self.edges])
+        return lengths[self.edge_index(k_to)] / self.l / feed_m_s
+
     def k_grid(self, step: float = 1.0) -> np.ndarray:
         """k values from 0 to n*l inclusive, every ``step`` (must divide l into whole steps)."""
         step = finite_scalar("k_step", step, positive=True)

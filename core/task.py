@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import InputError
+from .path_product import PathProduct
 from .process import ProcessModel
 from .product import ProductModel
 from .resource import Resource
@@ -17,11 +18,13 @@ __all__ = ["MillingTask"]
 class MillingTask:
     """A robotic milling task: what is milled (product), how (process) and by what (resource).
 
+    The product is the seed's edges (:class:`ProductModel`) or a CAM toolpath (:class:`PathProduct`).
+
     ``configuration`` is the KUKA Status (0..7) of the IK branch the robot mills in, part of the task:
     one configuration along a continuous cut (default 2: A1 in front, elbow up, A5 > 0).
     """
 
-    product: ProductModel
+    product: ProductModel | PathProduct
     process: ProcessModel
     resource: Resource
     name: str = ""
@@ -32,6 +35,6 @@ class MillingTask:
         if isinstance(c, bool) or not isinstance(c, (int, np.integer)) or not 0 <= int(c) <= 7:
             raise InputError("task.configuration", c, "must be a KUKA Status 0..7")
         object.__setattr__(self, "configuration", int(c))
-        for attr, cls in (("product", ProductModel), ("process", ProcessModel), ("resource", Resource)):
+        for attr, cls in (("product", (ProductModel, PathProduct)), ("process", (ProcessModel,)), ("resource", (Resource,))):
             if not isinstance(getattr(self, attr), cls):
-                raise InputError(f"task.{attr}", getattr(self, attr), f"must be a {cls.__name__}")
+                raise InputError(f"task.{attr}", getattr(self, attr), f"must be a {' or '.join(c.__name__ for c in cls)}")

@@ -25,7 +25,7 @@ import numpy as np
 from ..errors import PlanningError
 from .grid import RmpGrid, invalid_k_ranges, start_goal_columns
 from .objectives import DEFAULT_EPSILON, MEAN_OBJECTIVES, check_objective
-from .rmp import joint_speed_limits, joint_within_limit
+from .rmp import joint_speed_limits, joint_step_ok, joint_within_limit
 
 __all__ = ["DpResult", "plan_dp", "transition_shifts", "transition_steps"]
 
@@ -116,7 +116,9 @@ def transition_steps(grid: RmpGrid, objective: str, epsilon: float = DEFAULT_EPS
     theta_deg = np.degrees(space.heading_offset(grid.k))
     step_deg = np.degrees(grid.dalpha_step)
     v = joint_speed_limits(space.task, space.thresholds)
-    bound = int(min(na - 1, np.ceil(np.sum(v) * dt.max() / grid.dalpha_step)))
+    links = space.link_rows(grid.k)  # rows across a link between toolpath segments: _link_relax plans them
+    dt_cut = np.delete(dt, links)
+    bound = int(min(na - 1, np.ceil(np.sum(v) * (dt_cut.max() if dt_cut.size else 0.0) / grid.dalpha_step)))
     q_joint = [np.ascontiguousarray(q[..., jn], dtype=np.float32) for jn in range(6)]
     limit = (v[None, :] * dt[:, None]).astype(np.float32)  # (nk-1, 6) largest joint change per row
     corner_rows = np.flatnonzero(shift != 0)
@@ -178,7 +180,9 @@ def transition_steps(grid: RmpGrid, objective: str, epsilon: float = DEFAULT_EPS
             size += sizes_per_batch
     if not steps:
         raise PlanningError("no valid motion between any two neighbouring k rows of the grid")
-    return np.array(offsets), np.stack(steps, axis=1)
+    out = np.stack(steps, axis=1)
+    out[links] = np.inf
+    return np.array(offsets), out
 
 
 def _forward(grid: RmpGrid, objective: str, epsilon: float, cost: np.ndarray, offsets: np.ndarray,
@@ -204,9 +208,19 @@ def _forward(grid: RmpGrid, objective: str, epsilon: float, cost: np.ndarray, of
     else:
         value[0, first] = 0.0
     edge_of_row = space.task.product.edge_index(grid.k)
-    corner_rows = set(np.flatnonzero(edge_of_row[1:] != edge_of_row[:-1]).tolist()) if space.thresholds.corner_stops else set()
+    corner_rows = set(np.flatnonzero(edge_of_row[1:] != edge_of_row[:-1]).tolist()) \
+        if space.thresholds.corner_stops and space.task.product.stops_at_corners else set()
+    link_rows = set(space.link_rows(grid.k).tolist())
     turns: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     for i in range(nk - 1):
+        if i in link_rows:
+            value[i + 1], second[i + 1], back[i + 1] = _link_relax(grid, i, value[i], second[i], cost, objective,
+                                                                   epsilon)
+            if not np.isfinite(value[i + 1]).any():
+                raise PlanningError(f"no valid linking motion from k = {grid.k[i]:g} to the next segment: the "
+                                    "spindle cannot re-orient within the joint speeds during the rapid, or no state "
+                                    "at the start of the next segment is valid", invalid_k_ranges(grid))
+            continue
         if i in corner_rows:
             # a stop at the corner: the tool may turn about its axis in place, through valid states
             sec_row = second[i] if objective == "max" else None
@@ -240,6 +254,38 @@ def _forward(grid: RmpGrid, objective: str, epsilon: float, cost: np.ndarray, of
                                 + (f"; k ranges with no valid state: {ranges}" if ranges else
                                    ": the joint speeds needed exceed the robot's limits there"), invalid_k_ranges(grid))
     return value, second, back, turns
+
+
+def _link_relax(grid: RmpGrid, i: int, value: np.ndarray, second: np.ndarray, cost: np.ndarray, objective: str,
+                epsilon: float):
+    """Row i+1 from row i across a link between two toolpath segments: the tool is off the part, so any
+    column may follow any other where both states are valid and every joint makes the change within the
+    link's time (the rapid). Returns (value, second, back) of row i+1."""
+    space = grid.space
+    na = _columns(grid)
+    q0, q1 = grid.q[i, :na], grid.q[i + 1, :na]
+    dk = float(grid.k[i + 1] - grid.k[i])
+    dt = dk * float(space.seconds_per_k(grid.k[i + 1:i + 2])[0])
+    ok = joint_step_ok(space.task, q0[:, None, :], q1[None, :, :], dt, space.thresholds)
+    c0, c1 = cost[i][:, None], cost[i + 1][None, :]
+    ok &= np.isfinite(c0) & np.isfinite(c1) & np.isfinite(value)[:, None]
+    with np.errstate(invalid="ignore"):
+        if objective == "mechanical-work":
+            dpsi = np.degrees(grid.dalpha[None, :na] - grid.dalpha[:na, None])
+            step = np.maximum(c1 - c0, 0.0) + epsilon * np.hypot(dk, dpsi)
+        else:
+            step = 0.5 * (c0 + c1) * dk
+        if objective == "max":
+            prim = np.where(ok, np.maximum(value[:, None], c1), np.inf)
+            best = prim.min(axis=0)
+            sec = np.where(ok & (prim <= best * (1 + 1e-12)), second[:, None] + step, np.inf)
+            src = np.argmin(sec, axis=0)
+            ar = np.arange(na)
+            return prim[src, ar], sec[src, ar], np.where(np.isfinite(best), src, -1)
+        cand = np.where(ok, value[:, None] + step, np.inf)
+    src = np.argmin(cand, axis=0)
+    v = cand[src, np.arange(na)]
+    return v, np.full(na, np.inf), np.where(np.isfinite(v), src, -1)
 
 
 def _backtrack(grid: RmpGrid, back: np.ndarray, turns: dict, goal: int) -> tuple[np.ndarray, np.ndarray]:

@@ -138,7 +138,7 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
     # turns in place (no feed): allowed only as stops at corners, listed in small steps
     prod = task.product
     still = np.flatnonzero(np.diff(k) == 0)
-    corner = np.isclose(np.mod(k, prod.l), 0.0) & (k > 0) & (k < prod.k_max)
+    corner = corner_index(prod, k) >= 0
     stops = []
     if still.size:
         bad = still[~corner[still]] if thr.corner_stops else still
@@ -183,6 +183,19 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
                          *figures, tuple(violations), tuple(stops), s.deviation_product_m, s.parts)
 
 
+def corner_index(product, k) -> np.ndarray:
+    """For each k, the 0-based corner (the end of piece m, :attr:`corner_k`) it sits at, else -1."""
+    k = np.asarray(k, dtype=float)
+    ck = np.asarray(product.corner_k, dtype=float)
+    if ck.size == 0:
+        return np.full(k.shape, -1)
+    tol = 1e-12 * max(float(product.k_max), 1.0)
+    i = np.clip(np.searchsorted(ck, k), 0, ck.size - 1)
+    j = np.clip(i - 1, 0, ck.size - 1)
+    hit_i, hit_j = np.abs(ck[i] - k) <= tol, np.abs(ck[j] - k) <= tol
+    return np.where(hit_i, i, np.where(hit_j, j, -1))
+
+
 def baseline_samples(space: RmpSpace, k: np.ndarray, turn_step_deg: float = 1.0):
     """The seed's motion without optimisation: delta-alpha = 0 (the product convention) at every k.
 
@@ -196,12 +209,12 @@ def baseline_samples(space: RmpSpace, k: np.ndarray, turn_step_deg: float = 1.0)
     prod = space.task.product
     ks, das = [], []
     angles = space.corner_angles
-    for kk in k:
+    at = corner_index(prod, k)
+    for kk, m in zip(k.tolist(), at.tolist()):
         ks.append(kk)
         das.append(0.0)
-        m = kk / prod.l
-        if 0 < kk < prod.k_max and abs(m - round(m)) < 1e-12:
-            phi = angles[int(round(m)) - 1]
+        if m >= 0:
+            phi = angles[m]
             n = int(np.ceil(abs(np.degrees(phi)) / turn_step_deg))
             for t in np.linspace(0.0, phi, n + 1)[1:]:
                 ks.append(kk)

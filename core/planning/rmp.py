@@ -153,10 +153,11 @@ class RmpSpace:
 
     def __post_init__(self):
         prod = self.task.product
-        for m in range(prod.n - 1):
-            gap = float(np.linalg.norm(prod.edges[m + 1].start - prod.edges[m].end))
+        edges = getattr(prod, "edges", ())  # the edge product: its edges must join (a toolpath links them)
+        for m in range(len(edges) - 1):
+            gap = float(np.linalg.norm(edges[m + 1].start - edges[m].end))
             if gap > 1e-6:
-                raise InputError(f"product.edges[{m + 1}].start", prod.edges[m + 1].start.tolist(),
+                raise InputError(f"product.edges[{m + 1}].start", edges[m + 1].start.tolist(),
                                  f"is {gap * 1e3:.3f} mm from the end of edge {m}: a milling path must be continuous")
         if self.task.process.frame_constraints.dof != 1:
             raise PlanningError("the process fixes delta-alpha (A is not a Range): there is nothing to plan")
@@ -175,21 +176,22 @@ class RmpSpace:
 
     @property
     def corner_angles(self) -> np.ndarray:
-        """(n - 1,) angle phi_m (rad) the product frame turns about the tool axis at corner m (k = m l)."""
-        rots = self.task.product._rotations
-        rel = np.swapaxes(rots[:-1], -1, -2) @ rots[1:]
-        return np.arctan2(rel[:, 1, 0], rel[:, 0, 0])
+        """(n - 1,) angle phi_m (rad) the product frame turns about the tool axis at corner m (k = m l);
+        zeros for a toolpath, whose reference direction does not jump."""
+        return self.task.product.corner_angles
 
     def heading_offset(self, k) -> np.ndarray:
         """theta(k) (rad): the corner angles passed up to k, so that psi = delta_alpha + theta(k)."""
-        prod = self.task.product
-        m = prod.edge_index(k)
+        m = self.task.product.edge_index(k)
         theta = np.concatenate([[0.0], np.cumsum(self.corner_angles)])
         return theta[m]
 
     def seconds_per_k(self, k_to) -> np.ndarray:
-        """Time (s) the feed needs per unit of k on the edge that the stretch ending at ``k_to`` lies on."""
-        prod = self.task.product
-        lengths = np.array([e.length for e in prod.edges])
-        m = prod.edge_index(k_to)
-        return lengths[m] / prod.l / self.task.process.cutting.feed_rate_m_s
+        """Time (s) the motion needs per unit of k on the stretch that ends at ``k_to``: the feed on a cut
+        (the process's on an edge, the program's on a toolpath), the rapid on a link between segments."""
+        return self.task.product.seconds_per_k(k_to, self.task.process.cutting.feed_rate_m_s)
+
+    def link_rows(self, k: np.ndarray) -> np.ndarray:
+        """Indices i of the rows k[i] -> k[i+1] that span a link between two toolpath segments (none for edges)."""
+        k = np.asarray(k, dtype=float)
+        return np.flatnonzero(self.task.product.is_link(0.5 * (k[:-1] + k[1:])))

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError, PlanningError
+from ..product import ProductModel
 from .grid import RmpGrid, start_goal_columns
 from .objectives import DEFAULT_EPSILON
 from .rmp import joint_difference, joint_step_ok
@@ -72,6 +73,8 @@ class Chart:
         self.q = np.nan_to_num(grid.q[:, :na])
         self.theta_row = np.degrees(space.heading_offset(grid.k))  # (nk,)
         prod = space.task.product
+        if not isinstance(prod, ProductModel):
+            raise InputError("planner", "trrt", "T-RRT plans edge tasks (the paper's); plan a toolpath with the DP")
         self.l = prod.l
         self.n_edges = prod.n
         self.theta_edge = np.degrees(np.concatenate([[0.0], np.cumsum(space.corner_angles)]))

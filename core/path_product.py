@@ -1,0 +1,216 @@
+"""The product of a CAM toolpath: the frame T_W^p(k) along cutting segments with a tool axis per point.
+
+The generalisation of the seed's edge product (:class:`~stiffmill.core.product.ProductModel`):
+
+* the product DoF ``k`` is the path length along the cut in mm (k = 0 at the first point). Between two
+  cutting segments the tool leaves the part (a rapid or a retract); that link takes :data:`LINK_K_MM` of
+  k, so k is the cut length to within 1e-6 mm per link, and the linking motion lasts its straight length
+  at the rapid speed (``rapid_m_s``) -- the planner lets the spindle turn freely there, within the joint
+  speeds;
+* position and tool axis are interpolated linearly between the points (the axis renormalised);
+* the reference direction of the product frame (its x, delta-alpha = 0) is the first cutting direction,
+  carried along the tool axes by projection (rotation-minimising: it never turns about the tool axis by
+  itself). So a constant delta-alpha is a constant spindle heading wherever the tool axis is constant,
+  with no flips; where the axis tilts, the heading follows it by the least rotation;
+* the feed frame (x = the path tangent, z = the tool axis) carries the process force, whose components
+  are given as (feed, cross-feed, tool axis) as for an edge; the process force acts on cutting spans only.
+
+Every segment is one "piece" (the edges of the seed): :meth:`edge_index` gives it. Corner angles are all
+zero (the reference does not jump), so no stops to turn the spindle are needed inside a segment.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ._checks import Shown, finite_array, finite_scalar, fmt_vector
+from .errors import InputError
+from .toolpath import Toolpath
+
+__all__ = ["PathProduct", "LINK_K_MM", "DEFAULT_RAPID_M_S"]
+
+LINK_K_MM = 1e-6  # k a link between two segments takes (mm): keeps k monotone, gives the link no weight
+DEFAULT_RAPID_M_S = 0.25  # linking moves (LIN at this speed); KUKA's $VEL.CP limit is 2 m/s
+_AXIAL_DEG = 10.0
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def _transport(z: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    """x_i: x0 carried along the unit axes z (M, 3) by projection onto each plane normal to z_i."""
+    x = np.empty_like(z)
+    change = np.ones(len(z), dtype=bool)
+    change[1:] = np.any(np.abs(np.diff(z, axis=0)) > 1e-15, axis=1)
+    cur = x0 - (x0 @ z[0]) * z[0]
+    cur /= np.linalg.norm(cur)
+    starts = np.flatnonzero(change)
+    ends = np.append(starts[1:], len(z))
+    for a, b in zip(starts.tolist(), ends.tolist()):  # one step per change of the axis; runs of one axis share x
+        za = z[a]
+        p = cur - (cur @ za) * za
+        n = np.linalg.norm(p)
+        if n < 1e-9:  # the axis turned by 90 deg onto the reference within one step: keep the old one
+            p = np.cross(za, np.cross(cur, za))
+            n = np.linalg.norm(p)
+        cur = p / n
+        x[a:b] = cur
+    return x
+
+
+class PathProduct:
+    """The product of a :class:`~stiffmill.core.toolpath.Toolpath` placed in the world by ``part_in_world``
+    (4, 4; m): see the module docstring. ``rapid_m_s`` is the speed of the linking moves."""
+
+    def __init__(self, toolpath: Toolpath, part_in_world=None, rapid_m_s: float = DEFAULT_RAPID_M_S):
+        if not isinstance(toolpath, Toolpath):
+            raise InputError("product.toolpath", type(toolpath).__name__, "must be a Toolpath")
+        t = np.eye(4) if part_in_world is None else finite_array("part_frame", part_in_world, (4, 4), "(4, 4)")
+        r = t[:3, :3]
+        if t.shape != (4, 4) or not np.allclose(r.T @ r, np.eye(3), atol=1e-9) or np.linalg.det(r) < 0:
+            raise InputError("part_frame", Shown("<matrix>"), "must be a rigid transform (a rotation and a translation)")
+        self.toolpath, self.part_in_world = toolpath, t
+        self.rapid_m_s = finite_scalar("rapid_m_s", rapid_m_s, positive=True)
+        segs = toolpath.segments
+        pts = np.concatenate([s.points_m for s in segs]) @ r.T + t[:3, 3]
+        z = _unit(np.concatenate([s.tool_dirs for s in segs]) @ r.T)
+        seg = np.concatenate([np.full(len(s.points_m), i) for i, s in enumerate(segs)])
+        feed = np.concatenate([s.feed_m_s for s in segs])
+        step = np.linalg.norm(np.diff(pts, axis=0), axis=1) * 1e3  # mm
+        link = seg[1:] != seg[:-1]  # span i -> i+1 leaves one segment for the next
+        dk = np.where(link, LINK_K_MM, step)
+        lines = np.concatenate([s.lines for s in segs])
+        if np.any(dk[~link] <= 0):
+            i = int(np.flatnonzero((dk <= 0) & ~link)[0])
+            raise InputError(f"{toolpath.source}:{lines[i + 1]}", Shown(fmt_vector(pts[i + 1] * 1e3, "mm")),
+                             "two successive points of a segment coincide")
+        self.points, self.tool_dirs, self.segment_of_node, self.lines = pts, z, seg, lines
+        self.k_nodes = np.concatenate([[0.0], np.cumsum(dk)])
+        self.link_spans = link  # (M-1,) True where span i is a link
+        self.link_seconds = np.where(link, step * 1e-3 / self.rapid_m_s, 0.0)
+        self.span_feed_m_s = feed[1:]
+        tangent = np.diff(pts, axis=0)
+        # a link carries no cut; its end point is the first point of the next segment (k there belongs to
+        # the span that ends there), whose feed direction is that of the next segment's first move
+        for span in np.flatnonzero(link).tolist():
+            tangent[span] = tangent[span + 1]
+        tz = z[1:]
+        along = np.abs(np.einsum("ij,ij->i", _unit(tangent), tz))
+        if np.any(along[~link] > np.cos(np.radians(_AXIAL_DEG))):
+            i = int(np.flatnonzero((along > np.cos(np.radians(_AXIAL_DEG))) & ~link)[0])
+            raise InputError(f"{toolpath.source}:{lines[i + 1]}", Shown(fmt_vector(pts[i + 1] * 1e3, "mm")),
+                             f"the cut moves along the tool axis (within {_AXIAL_DEG:g} deg): a plunge or retract "
+                             "is a linking move, not a cutting one")
+        self.span_tangent = _unit(tangent)
+        self.x_ref = _transport(z, self.span_tangent[0])
+        starts = np.flatnonzero(np.concatenate([[True], link]))
+        self.segment_k = np.stack([self.k_nodes[starts], self.k_nodes[np.append(starts[1:] - 1, len(pts) - 1)]], axis=1)
+
+    # ---- the interface of the product the RMP space uses (the edge product has the same) ----------
+    #: no stops inside a cut: the reference does not jump; the spindle re-orients during the links
+    stops_at_corners = False
+
+    @property
+    def n(self) -> int:
+        """Number of pieces: the cutting segments."""
+        return len(self.toolpath.segments)
+
+    @property
+    def k_max(self) -> float:
+        return float(self.k_nodes[-1])
+
+    @property
+    def corner_angles(self) -> np.ndarray:
+        """(n - 1,) zeros: the reference direction does not jump from one segment to the next."""
+        return np.zeros(self.n - 1)
+
+    @property
+    def corner_k(self) -> np.ndarray:
+        """(n - 1,) k where segment m ends (the link to segment m + 1 follows)."""
+        return self.segment_k[:-1, 1].copy()
+
+    def _check_k(self, k) -> np.ndarray:
+        k = finite_array("k", k)
+        tol = 1e-9 * max(self.k_max, 1.0)
+        if np.any(k < -tol) or np.any(k > self.k_max + tol):
+            bad = k[(k < -tol) | (k > self.k_max + tol)].ravel()[0]
+            raise InputError("k", float(bad), f"outside the product bounds [0, {self.k_max:g}] mm of path length")
+        return np.clip(k, 0.0, self.k_max)
+
+    def _span(self, k: np.ndarray):
+        """Span index (the span ends at or after k; k at a point belongs to the span that ends there) and
+        the local parameter u in [0, 1]."""
+        i = np.clip(np.searchsorted(self.k_nodes, k, side="left") - 1, 0, len(self.k_nodes) - 2)
+        k0, k1 = self.k_nodes[i], self.k_nodes[i + 1]
+        return i, (k - k0) / (k1 - k0)
+
+    def edge_index(self, k) -> np.ndarray:
+        """0-based segment of each k (a link belongs to the segment it leaves)."""
+        i, _ = self._span(self._check_k(k))
+        return self.segment_of_node[i]
+
+    def is_link(self, k) -> np.ndarray:
+        """True where k lies inside a link between two segments (the tool is off the part)."""
+        i, u = self._span(self._check_k(k))
+        return self.link_spans[i] & (u > 0) & (u < 1)
+
+    def position(self, k) -> np.ndarray:
+        i, u = self._span(self._check_k(k))
+        return self.points[i] + u[..., None] * (self.points[i + 1] - self.points[i])
+
+    def _axes(self, k: np.ndarray):
+        i, u = self._span(k)
+        z = _unit(self.tool_dirs[i] + u[..., None] * (self.tool_dirs[i + 1] - self.tool_dirs[i]))
+        x = self.x_ref[i] + u[..., None] * (self.x_ref[i + 1] - self.x_ref[i])
+        return i, u, z, x
+
+    @staticmethod
+    def _frame_rot(x: np.ndarray, z: np.ndarray) -> np.ndarray:
+        x = _unit(x - np.einsum("...i,...i->...", x, z)[..., None] * z)
+        return np.stack([x, np.cross(z, x), z], axis=-1)
+
+    def rotation(self, k) -> np.ndarray:
+        """Rotation world <- product frame (x = the reference direction, z = the tool axis): (...) -> (..., 3, 3)."""
+        _, _, z, x = self._axes(self._check_k(k))
+        return self._frame_rot(x, z)
+
+    def feed_rotation(self, k) -> np.ndarray:
+        """Rotation world <- feed frame (x = the path tangent, z = the tool axis): (...) -> (..., 3, 3)."""
+        i, _, z, _ = self._axes(self._check_k(k))
+        return self._frame_rot(self.span_tangent[i], z)
+
+    def cutting(self, k) -> np.ndarray:
+        """1.0 where the tool cuts at k, 0.0 inside a link (no process force there)."""
+        return np.where(self.is_link(k), 0.0, 1.0)
+
+    def frame(self, k) -> np.ndarray:
+        """T_W^p(k): (...) -> (..., 4, 4)."""
+        k = self._check_k(k)
+        i, u, z, x = self._axes(k)
+        t = np.zeros(k.shape + (4, 4))
+        t[..., :3, :3] = self._frame_rot(x, z)
+        t[..., :3, 3] = self.points[i] + u[..., None] * (self.points[i + 1] - self.points[i])
+        t[..., 3, 3] = 1.0
+        return t
+
+    def seconds_per_k(self, k_to, feed_m_s: float | None = None) -> np.ndarray:
+        """Time (s) per mm of k on the span that ends at ``k_to``: the programmed feed on a cut (``feed_m_s``,
+        the process's, is not used: the program states its own), the link's whole time over its k on a link."""
+        i, _ = self._span(self._check_k(k_to))
+        with np.errstate(divide="ignore"):
+            return np.where(self.link_spans[i], self.link_seconds[i] / LINK_K_MM, 1e-3 / self.span_feed_m_s[i])
+
+    def k_grid(self, step: float = 1.0) -> np.ndarray:
+        """The planning rows: every point of the toolpath, and points every ``step`` mm at most between
+        them (a long straight move gets intermediate rows); no rows inside links."""
+        step = finite_scalar("k_step", step, positive=True)
+        kn = self.k_nodes
+        gaps = np.diff(kn)
+        extra = np.where(self.link_spans, 0, np.ceil(gaps / step - 1e-9).astype(np.int64) - 1).clip(0)
+        if not extra.any():
+            return kn.copy()
+        span = np.repeat(np.arange(gaps.size), extra)
+        first = np.cumsum(extra) - extra
+        j = np.arange(span.size) - np.repeat(first, extra) + 1
+        fill = kn[span] + gaps[span] * j / (extra[span] + 1)
+        return np.sort(np.concatenate([kn, fill]))
