@@ -179,6 +179,20 @@ class PathProduct:
         i, _, z, _ = self._axes(self._check_k(k))
         return self._frame_rot(self.span_tangent[i], z)
 
+    def where(self, k: float) -> str:
+        """k in a message in the file's terms: the operation, the point and its line, the position in the
+        file's unit (the toolpath's frame): ``k = 19151.5 mm (operation 'SLOT1', point 1 of 101, line 4475,
+        at (-0.023, 1.7795, 1.9004) inch)``."""
+        kk = float(self._check_k(np.array([k]))[0])
+        i = int(np.argmin(np.abs(self.k_nodes - kk)))
+        s = int(self.segment_of_node[i])
+        first = int(np.searchsorted(self.segment_of_node, s))
+        seg, tp = self.toolpath.segments[s], self.toolpath
+        p = tp.in_file_units(seg.points_m[i - first])
+        exact = "" if abs(self.k_nodes[i] - kk) < 1e-6 else "near "
+        return (f"k = {kk:g} mm (operation {seg.operation!r}, {exact}point {i - first + 1} of {len(seg.points_m)}, "
+                f"line {int(self.lines[i])}, at ({', '.join(f'{x:.6g}' for x in p)}) {tp.length_unit})")
+
     def cutting(self, k) -> np.ndarray:
         """1.0 where the tool cuts at k, 0.0 inside a link (no process force there)."""
         return np.where(self.is_link(k), 0.0, 1.0)

@@ -251,6 +251,11 @@ class ProductModel:
         """Rotation world <- feed frame; on an edge the product frame is the feed frame (x = feed)."""
         return self.rotation(k)
 
+    def where(self, k: float) -> str:
+        """k in a message: ``k = 150 (edge 2 of 4 'B-C')``."""
+        m = int(self.edge_index(np.array([k]))[0])
+        return f"k = {float(k):g} ({edge_label(m, self.n, self.edges[m].name)})"
+
     def cutting(self, k) -> np.ndarray:
         """1.0 everywhere: the edges are cut end to end."""
         return np.ones(np.shape(k))

@@ -23,9 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import PlanningError
-from .grid import RmpGrid, invalid_k_ranges, start_goal_columns
+from .grid import RmpGrid, describe_ranges, invalid_k_ranges, start_goal_columns
 from .objectives import DEFAULT_EPSILON, MEAN_OBJECTIVES, check_objective
-from .rmp import joint_speed_limits, joint_step_ok, joint_within_limit
+from .rmp import joint_speed_limits, joint_within_limit
 
 __all__ = ["DpResult", "plan_dp", "transition_shifts", "transition_steps"]
 
@@ -217,9 +217,8 @@ def _forward(grid: RmpGrid, objective: str, epsilon: float, cost: np.ndarray, of
             value[i + 1], second[i + 1], back[i + 1] = _link_relax(grid, i, value[i], second[i], cost, objective,
                                                                    epsilon)
             if not np.isfinite(value[i + 1]).any():
-                raise PlanningError(f"no valid linking motion from k = {grid.k[i]:g} to the next segment: the "
-                                    "spindle cannot re-orient within the joint speeds during the rapid, or no state "
-                                    "at the start of the next segment is valid", invalid_k_ranges(grid))
+                raise PlanningError(f"no valid state at the start of the next segment, {space.task.product.where(grid.k[i + 1])}"
+                                    f", to link to from {space.task.product.where(grid.k[i])}", invalid_k_ranges(grid))
             continue
         if i in corner_rows:
             # a stop at the corner: the tool may turn about its axis in place, through valid states
@@ -249,8 +248,9 @@ def _forward(grid: RmpGrid, objective: str, epsilon: float, cost: np.ndarray, of
             value[i + 1] = cand[pick, ar]
         back[i + 1] = np.where(np.isfinite(value[i + 1]), s[pick, ar], -1)
         if not np.isfinite(value[i + 1]).any():
-            ranges = "; ".join(f"k {a:g}..{b:g}: {r}" for a, b, r in invalid_k_ranges(grid))
-            raise PlanningError(f"no valid motion reaches k = {grid.k[i + 1]:g} (last reachable k = {grid.k[i]:g})"
+            ranges = describe_ranges(grid)
+            raise PlanningError(f"no valid motion reaches {space.task.product.where(grid.k[i + 1])} (last reachable: "
+                                f"{space.task.product.where(grid.k[i])})"
                                 + (f"; k ranges with no valid state: {ranges}" if ranges else
                                    ": the joint speeds needed exceed the robot's limits there"), invalid_k_ranges(grid))
     return value, second, back, turns
@@ -259,16 +259,14 @@ def _forward(grid: RmpGrid, objective: str, epsilon: float, cost: np.ndarray, of
 def _link_relax(grid: RmpGrid, i: int, value: np.ndarray, second: np.ndarray, cost: np.ndarray, objective: str,
                 epsilon: float):
     """Row i+1 from row i across a link between two toolpath segments: the tool is off the part, so any
-    column may follow any other where both states are valid and every joint makes the change within the
-    link's time (the rapid). Returns (value, second, back) of row i+1."""
-    space = grid.space
+    column may follow any other where both states are valid -- in the one configuration of the grid. The
+    link lasts its programmed moves at the rapid speed, or longer where the joints need longer to
+    re-orient the spindle (a robot slows a linking move down to its joint speeds; the evaluated path
+    reports it). Returns (value, second, back) of row i+1."""
     na = _columns(grid)
-    q0, q1 = grid.q[i, :na], grid.q[i + 1, :na]
     dk = float(grid.k[i + 1] - grid.k[i])
-    dt = dk * float(space.seconds_per_k(grid.k[i + 1:i + 2])[0])
-    ok = joint_step_ok(space.task, q0[:, None, :], q1[None, :, :], dt, space.thresholds)
     c0, c1 = cost[i][:, None], cost[i + 1][None, :]
-    ok &= np.isfinite(c0) & np.isfinite(c1) & np.isfinite(value)[:, None]
+    ok = np.isfinite(c0) & np.isfinite(c1) & np.isfinite(value)[:, None]
     with np.errstate(invalid="ignore"):
         if objective == "mechanical-work":
             dpsi = np.degrees(grid.dalpha[None, :na] - grid.dalpha[:na, None])

@@ -118,14 +118,22 @@ def invalid_k_ranges(grid: RmpGrid) -> list[tuple[float, float, str]]:
     return out
 
 
+def describe_ranges(grid: RmpGrid, most: int = 3) -> str:
+    """The first ``most`` stretches of :func:`invalid_k_ranges` for a message, each from where it starts
+    (in the file's terms for a toolpath) to its last k, with the reason."""
+    ranges = invalid_k_ranges(grid)
+    prod = grid.space.task.product
+    text = "; ".join(f"from {prod.where(a)} to k = {b:g}: {r}" for a, b, r in ranges[:most])
+    return text + (f"; and {len(ranges) - most} more" if len(ranges) > most else "")
+
+
 # Eq. 15
 def start_goal_columns(grid: RmpGrid, objective: str = "mechanical-work") -> tuple[int, int]:
     """Eq. (15): the delta-alpha columns of least state cost among the valid states at k_min and k_max
     (the state cost the objective works on, :meth:`RmpGrid.state_cost_of`; |dx| for the paper's)."""
     for row, name in ((0, "start (k = 0)"), (-1, "goal (k = n l)")):
         if not grid.valid[row].any():
-            ranges = "; ".join(f"k {a:g}..{b:g}: {r}" for a, b, r in invalid_k_ranges(grid))
-            raise PlanningError(f"no valid state at the {name}; k ranges with no valid state: {ranges}",
+            raise PlanningError(f"no valid state at the {name}; k ranges with no valid state: {describe_ranges(grid)}",
                                 invalid_k_ranges(grid))
     c = np.where(grid.valid, grid.state_cost_of(objective), np.inf)
     return int(np.argmin(c[0])), int(np.argmin(c[-1]))

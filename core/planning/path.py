@@ -46,6 +46,7 @@ class EvaluatedPath:
     stops: tuple = ()
     deviation_product_m: np.ndarray | None = None
     parts: DeviationParts | None = None
+    links: tuple = ()  # per link between toolpath segments: (k, rapid_s, joints_s, reorientation_deg)
 
     @property
     def valid(self) -> bool:
@@ -155,11 +156,13 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
     q, wind = unwrap_joints(space, s.q)
     violations += wind
     both = np.isfinite(q[:-1]).all(axis=1) & np.isfinite(q[1:]).all(axis=1)
+    links: list[tuple] = []
     if both.any():
         dt = np.diff(k) * space.seconds_per_k(k[1:])
         v = joint_speed_limits(task, thr)
         moving = np.diff(k) != 0  # a stop takes the time it needs
-        fast = both & moving & ~joint_step_ok(task, q[:-1], q[1:], dt, thr)  # the motion rule of .rmp
+        link = prod.is_link(0.5 * (k[:-1] + k[1:])) & moving  # a link takes the time its joints need too
+        fast = both & moving & ~link & ~joint_step_ok(task, q[:-1], q[1:], dt, thr)  # the motion rule of .rmp
         with np.errstate(divide="ignore", invalid="ignore"):
             need = np.abs(joint_difference(q[:-1], q[1:])) / dt[:, None]  # for the message only
         need[~moving] = 0.0
@@ -169,6 +172,10 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
             j = int(np.argmax(worst))
             violations.append(f"joint speed too high between k {a:g} and {k[i1 + 1]:g}: A{j + 1} needs "
                               f"{np.degrees(need[i0:i1 + 1, j].max()):.0f} deg/s, allowed {np.degrees(v[j]):.0f} deg/s")
+        for i in np.flatnonzero(link & both).tolist():
+            need = float(np.max(np.abs(joint_difference(q[i], q[i + 1])) / v))
+            links.append((float(k[i + 1]), float(dt[i]), max(need, float(dt[i])),
+                          float(abs(np.degrees(np.angle(np.exp(1j * (da[i + 1] - da[i]))))))))
     reach = np.isfinite(q).all(axis=1)
     if reach.any() and np.any(status_of(task.resource.robot, q[reach]) != cfg):
         violations.append("the IK configuration changes along the path")
@@ -180,7 +187,7 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
     # nominal TCP frames of the task (Eq. 7) in the base frame; where the robot reaches them, FK(q) equals them
     tcp = task.resource.world_in_base @ tcp_frames(task, k, da)
     return EvaluatedPath(k, da, psi_deg, cost_mm, q, tcp, s.force_base_n, s.deviation_m, validity,
-                         *figures, tuple(violations), tuple(stops), s.deviation_product_m, s.parts)
+                         *figures, tuple(violations), tuple(stops), s.deviation_product_m, s.parts, tuple(links))
 
 
 def corner_index(product, k) -> np.ndarray:

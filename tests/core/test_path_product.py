@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from stiffmill.core.cost import state_cost
-from stiffmill.core.errors import InputError, PlanningError
+from stiffmill.core.errors import InputError
 from stiffmill.core.frames import euler_zyx
 from stiffmill.core.path_product import DEFAULT_RAPID_M_S, LINK_K_MM, PathProduct
 from stiffmill.core.planning.plan import PlanOptions, plan_task
@@ -117,29 +117,29 @@ def test_links_between_segments_take_no_k_and_the_rapids_time():
 
 
 def test_a_plan_across_a_link_is_the_two_cuts_planned_alone(square):
-    """Two cuts in opposite directions joined by a rapid of 10 s, long enough for any re-orientation: the
-    optimum over both (one DP across the link) is the two cuts' own optima put together. At the default
-    0.25 m/s (2 s) that holds too; a rapid of 0.25 s (2 m/s) binds the joints and the second cut starts
-    from a compromise; one of 0.1 s cannot even cover the 0.5 m."""
+    """Two cuts in opposite directions joined by a 0.5 m rapid: the spindle may re-orient freely there
+    (the robot slows the link down to its joint speeds where it must), so the optimum over both -- one DP
+    across the link -- is the two cuts' own optima put together, whatever the rapid speed."""
     e = square.task.product.edges
     p0, p1 = e[0].start, e[0].end
     a = _segment([p0, p1])
     b = _segment([p1 + [0, 0.5, 0], p0 + [0, 0.5, 0]], first_line=5)
     opts = PlanOptions(k_step=2.0, dalpha_step_deg=2.0)
 
-    def planned(*segs, rapid_m_s=0.05):
+    def planned(*segs, rapid_m_s=DEFAULT_RAPID_M_S):
         return plan_task(replace(square.task, product=PathProduct(Toolpath(segs, "t.cl"), rapid_m_s=rapid_m_s)), 2, opts)
 
     both, only_a, only_b = planned(a, b), planned(a), planned(b)
-    assert planned(a, b, rapid_m_s=DEFAULT_RAPID_M_S).path.mean_deviation_mm == pytest.approx(
-        both.path.mean_deviation_mm, rel=1e-12)
-    bound = planned(a, b, rapid_m_s=2.0)
-    assert bound.path.valid and bound.path.mean_deviation_mm > both.path.mean_deviation_mm * 1.0001
-    with pytest.raises(PlanningError, match="no valid linking motion from k = 86 to the next segment"):
-        planned(a, b, rapid_m_s=5.0)
     assert both.path.valid, both.path.violations
     assert both.path.mean_deviation_mm == pytest.approx(
         (only_a.path.mean_deviation_mm + only_b.path.mean_deviation_mm) / 2, rel=1e-6)  # 86 mm each
+    fast = planned(a, b, rapid_m_s=5.0)
+    assert fast.path.valid and fast.path.mean_deviation_mm == both.path.mean_deviation_mm
+    # the link is reported: 0.5 m at 0.25 m/s = 2 s is enough; at 5 m/s (0.1 s) the joints need longer
+    (k_link, rapid_s, joints_s, turn_deg), = both.path.links
+    assert k_link == pytest.approx(86 + LINK_K_MM) and rapid_s == pytest.approx(2.0) and joints_s == rapid_s
+    (_, rapid_s, joints_s, _), = fast.path.links
+    assert rapid_s == pytest.approx(0.1) and joints_s > 0.1
     k = both.path.k
     at_link = int(np.flatnonzero(np.isclose(k, 86.0))[0])
     np.testing.assert_allclose(both.path.dalpha[:at_link + 1], only_a.path.dalpha, atol=1e-12)
