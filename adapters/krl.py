@@ -14,6 +14,7 @@ import numpy as np
 
 from stiffmill.core.frames import euler_zyx_from_matrix
 from stiffmill.core.planning.plan import Plan
+from stiffmill.core.product import ProductModel
 
 from .units import m_to_mm, rad_to_deg
 
@@ -66,9 +67,31 @@ def _mm(t: np.ndarray) -> np.ndarray:
     return t
 
 
+#: beyond this many points the positions are written inline in the .src: a .dat of 10,000 E6POS
+#: declarations is more than a KRC controller's data list takes
+MAX_DAT_POINTS = 1000
+
+
+def _feeds_m_s(plan: Plan, k: np.ndarray) -> np.ndarray:
+    """(N,) the speed of the move that ends at sample i: the process feed on an edge, the programmed feed
+    on a toolpath (the first entry repeats the second)."""
+    task = plan.task
+    if isinstance(task.product, ProductModel):
+        return np.full(k.size, float(task.process.cutting.feed_rate_m_s))
+    v = 1e-3 / task.product.seconds_per_k(k)
+    if k.size > 1:
+        v[0] = v[1]
+    return v
+
+
 def krl_program(plan: Plan, name: str = "stiffmill", approach_mm: float = 50.0, plunge_m_s: float = 0.001,
-                approximation_mm: float = 0.5) -> tuple[str, str]:
-    """(src, dat) texts of the KRL program of a plan."""
+                approximation_mm: float = 0.5, rapid_m_s: float = 0.2) -> tuple[str, str]:
+    """(src, dat) texts of the KRL program of a plan.
+
+    A toolpath's links between cutting segments become retract (``approach_mm`` along the tool axis),
+    a LIN at ``rapid_m_s`` to above the next segment's start, and a plunge; programs of more than
+    :data:`MAX_DAT_POINTS` points carry their positions inline in the .src.
+    """
     prog = _name(name)
     path, task, opts = plan.path, plan.task, plan.options
     frames = _mm(path.tcp_frames)
@@ -76,12 +99,17 @@ def krl_program(plan: Plan, name: str = "stiffmill", approach_mm: float = 50.0, 
     status, _ = status_turn(plan)
     turn = turn_bits_deg(rad_to_deg(path.q))
     tool_axis = frames[:, :3, 2]
-    up_start, up_end = frames[0].copy(), frames[-1].copy()
-    up_start[:3, 3] -= tool_axis[0] * approach_mm
-    up_end[:3, 3] -= tool_axis[-1] * approach_mm
+
+    def above(i: int) -> np.ndarray:
+        t = frames[i].copy()
+        t[:3, 3] -= tool_axis[i] * approach_mm
+        return t
+
     stop_idx = {i for i in range(1, k.size) if k[i] == k[i - 1]}
     stop_idx |= {i - 1 for i in stop_idx}
-    feed = float(task.process.cutting.feed_rate_m_s)
+    link_to = set((np.flatnonzero(task.product.is_link(0.5 * (k[:-1] + k[1:])) & (np.diff(k) > 0)) + 1).tolist())
+    feeds = _feeds_m_s(plan, k)
+    inline = k.size > MAX_DAT_POINTS
     base = plan.baseline
     head = [
         f"; stiffmill plan of {task.name or 'a milling task'}",
@@ -90,24 +118,41 @@ def krl_program(plan: Plan, name: str = "stiffmill", approach_mm: float = 50.0, 
         f"(baseline delta-alpha = 0: max {base.max_deviation_mm:.3f} mm, mean {base.mean_deviation_mm:.3f} mm)",
         f"; {plan.gain_note}",
         f"; compliance tables read in {task.resource.compliance.units}; process force model {task.process.force_model}",
-        "; poses: TCP in the robot base frame ($BASE = robot base), mm and deg",
+        "; poses: TCP in the robot base frame ($BASE = robot base), mm and deg"
+        + (f"; {k.size} points, written inline" if inline else ""),
     ]
     dat = ["&ACCESS RVP", "&REL 1", f"DEFDAT {prog} PUBLIC", *head,
            f"DECL FRAME SM_BASE={frame_text(np.eye(4))}",
            f"DECL FRAME SM_TOOL={frame_text(_mm(task.resource.tool.flange_to_tcp))}",
-           f"DECL E6POS XSM_APPROACH={e6pos_text(up_start, status, int(turn[0]))}",
-           f"DECL E6POS XSM_RETRACT={e6pos_text(up_end, status, int(turn[-1]))}"]
-    for i in range(k.size):
-        dat.append(f"DECL E6POS XP{i + 1}={e6pos_text(frames[i], status, int(turn[i]))}")
+           f"DECL E6POS XSM_APPROACH={e6pos_text(above(0), status, int(turn[0]))}",
+           f"DECL E6POS XSM_RETRACT={e6pos_text(above(k.size - 1), status, int(turn[-1]))}"]
+    if not inline:
+        for i in range(k.size):
+            dat.append(f"DECL E6POS XP{i + 1}={e6pos_text(frames[i], status, int(turn[i]))}")
     dat.append("ENDDAT")
+
+    def pos(i: int) -> str:
+        return e6pos_text(frames[i], status, int(turn[i])) if inline else f"XP{i + 1}"
+
     src = ["&ACCESS RVP", "&REL 1", f"DEF {prog}( )", *head,
            "  $BASE = SM_BASE", "  $TOOL = SM_TOOL", "  $ADVANCE = 3",
-           "  $VEL.CP = 0.2", "  PTP XSM_APPROACH",
-           f"  $VEL.CP = {plunge_m_s:g} ; plunge (m/s)", "  LIN XP1",
-           f"  $VEL.CP = {feed:g} ; programmed feed (m/s)", f"  $APO.CDIS = {approximation_mm:g}"]
+           f"  $VEL.CP = {rapid_m_s:g}", "  PTP XSM_APPROACH",
+           f"  $VEL.CP = {plunge_m_s:g} ; plunge (m/s)", f"  LIN {pos(0)}",
+           f"  $VEL.CP = {feeds[min(1, k.size - 1)]:g} ; programmed feed (m/s)", f"  $APO.CDIS = {approximation_mm:g}"]
+    speed = feeds[min(1, k.size - 1)]
     for i in range(1, k.size):
-        exact = i in stop_idx or i == k.size - 1
+        if i in link_to:  # leave the part, move above the next cut, plunge
+            src += [f"  LIN {e6pos_text(above(i - 1), status, int(turn[i - 1]))} ; retract",
+                    f"  $VEL.CP = {rapid_m_s:g}", f"  LIN {e6pos_text(above(i), status, int(turn[i]))} ; link",
+                    f"  $VEL.CP = {plunge_m_s:g} ; plunge (m/s)", f"  LIN {pos(i)} ; k {k[i]:g} segment start",
+                    f"  $VEL.CP = {feeds[min(i + 1, k.size - 1)]:g} ; programmed feed (m/s)"]
+            speed = feeds[min(i + 1, k.size - 1)]
+            continue
+        if abs(feeds[i] - speed) > 1e-12:
+            src.append(f"  $VEL.CP = {feeds[i]:g} ; programmed feed (m/s)")
+            speed = feeds[i]
+        exact = i in stop_idx or i == k.size - 1 or (i + 1) in link_to
         comment = f" ; k {k[i]:g}" + (" stop: turn the spindle" if i in stop_idx else "")
-        src.append(f"  LIN XP{i + 1}{'' if exact else ' C_DIS'}{comment}")
-    src += ["  $VEL.CP = 0.05", "  LIN XSM_RETRACT", "END"]
+        src.append(f"  LIN {pos(i)}{'' if exact else ' C_DIS'}{comment}")
+    src += [f"  $VEL.CP = {min(rapid_m_s, 0.05):g}", "  LIN XSM_RETRACT", "END"]
     return "\n".join(src) + "\n", "\n".join(dat) + "\n"

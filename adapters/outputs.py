@@ -56,18 +56,19 @@ def joints_csv(plan: Plan) -> str:
 
 def costmap_npz(plan: Plan) -> bytes:
     """The planning grid as a NumPy ``.npz``: ``k`` (nk,), ``dalpha_deg`` (na,), ``state_cost_mm``
-    (nk, na; nan where invalid), ``validity`` (nk, na; :class:`~stiffmill.core.planning.rmp.Validity`
+    (nk, na, float32; nan where invalid), ``validity`` (nk, na; :class:`~stiffmill.core.planning.rmp.Validity`
     codes), and each drawn path as ``<name>_k`` / ``<name>_dalpha_deg`` (planned, delta_alpha_zero,
     constant_heading where there is one). ``np.load`` reads it without pickles."""
     g = plan.grid
-    arrays = {"k": g.k, "dalpha_deg": rad_to_deg(g.dalpha), "state_cost_mm": g.cost_mm,
+    # single precision, uncompressed: a toolpath's grid is millions of states (compressing 60 MB took 1.4 s)
+    arrays = {"k": g.k, "dalpha_deg": rad_to_deg(g.dalpha), "state_cost_mm": g.cost_mm.astype(np.float32),
               "validity": np.asarray(g.validity, dtype=np.int8)}
     paths = {"planned": plan.path, **{n: p for n, p in plan.baselines.items() if n != "input_orientation"}}
     for name, path in paths.items():
         if path is not None:
             arrays[f"{name}_k"], arrays[f"{name}_dalpha_deg"] = path.k, rad_to_deg(path.dalpha)
     buf = io.BytesIO()
-    np.savez_compressed(buf, **{k: np.asarray(v) for k, v in arrays.items()})
+    np.savez(buf, **{k: np.asarray(v) for k, v in arrays.items()})
     return buf.getvalue()
 
 

@@ -12,6 +12,7 @@ import numpy as np
 
 from stiffmill.core.planning.plan import BASELINES, INPUT_ORIENTATION_NOTE, Plan
 from stiffmill.core.planning.path import PART_NAMES, EvaluatedPath
+from stiffmill.core.product import ProductModel
 
 from .units import m_to_mm, rad_to_deg
 
@@ -37,6 +38,9 @@ def _figures(path: EvaluatedPath) -> dict:
             "mechanical_work": _num(path.mechanical_work), "valid_motion": path.valid,
             "violations": list(path.violations),
             "stops": [{"k": k, "from_dalpha_deg": a, "to_dalpha_deg": b} for k, a, b in path.stops],
+            # toolpaths: each link between two cuts, its time at the rapid and the time the joints need
+            "links": [{"k": k, "rapid_s": _num(r), "joints_s": _num(j), "reorientation_deg": _num(d)}
+                      for k, r, j, d in path.links],
             # the deviation in the part's terms and by load (mm): mean over k and max of each measure
             "components_mm": {name: {"mean": _num(path.figure(name, "mean")), "max": _num(path.figure(name, "max"))}
                               for name in PART_NAMES if name != "total"}}
@@ -67,6 +71,25 @@ def _baselines(plan: Plan) -> dict:
             entry["heading_deg"] = _num(plan.constant_heading_deg)
         out[name] = entry
     return out
+
+
+def _product(product) -> dict:
+    """The product part of the task section: the edges and l, or the toolpath with its segments."""
+    if isinstance(product, ProductModel):
+        return {"k_unit": "l per edge", "l": product.l,
+                "edges": [{"name": e.name, "start_mm": m_to_mm(e.start).round(9).tolist(),
+                           "end_mm": m_to_mm(e.end).round(9).tolist(), "feed_dir": e.feed_dir.round(12).tolist(),
+                           "tool_dir": e.tool_dir.round(12).tolist()} for e in product.edges]}
+    from stiffmill.core.frames import euler_zyx_from_matrix
+
+    tp, t = product.toolpath, product.part_in_world
+    frame = [*m_to_mm(t[:3, 3]).round(9).tolist(), *np.round(rad_to_deg(euler_zyx_from_matrix(t[:3, :3])), 9).tolist()]
+    return {"k_unit": "mm of path length", "toolpath": {
+        "source": tp.source, "length_unit": tp.length_unit, "part_frame_mm_deg": frame, "points": tp.points,
+        "operations": tp.operations,
+        "segments": [{"operation": s.operation, "k_from": float(a), "k_to": float(b), "points": len(s.points_m),
+                      "first_line": int(s.lines[0]), "last_line": int(s.lines[-1])}
+                     for s, (a, b) in zip(tp.segments, product.segment_k)]}}
 
 
 def plan_to_dict(plan: Plan, timings: dict | None = None, warnings: list[str] | None = None) -> dict:
@@ -103,10 +126,7 @@ def plan_to_dict(plan: Plan, timings: dict | None = None, warnings: list[str] | 
         "schema": SCHEMA,
         "task": {
             "name": task.name,
-            "l": task.product.l,
-            "edges": [{"name": e.name, "start_mm": m_to_mm(e.start).round(9).tolist(),
-                       "end_mm": m_to_mm(e.end).round(9).tolist(), "feed_dir": e.feed_dir.round(12).tolist(),
-                       "tool_dir": e.tool_dir.round(12).tolist()} for e in task.product.edges],
+            **_product(task.product),
             "robot": task.resource.robot.name,
             "tool": task.resource.tool.name,
             "process_force_n_magnitude": task.process.force_magnitude_n,

@@ -9,6 +9,7 @@ import numpy as np
 
 from stiffmill.core.planning.path import EvaluatedPath
 from stiffmill.core.planning.plan import Plan
+from stiffmill.core.product import ProductModel
 
 from .units import m_to_mm, rad_to_deg
 
@@ -41,9 +42,14 @@ def _wrap_breaks(k, a_deg):
 
 
 def _corners(ax, plan: Plan):
-    l, n = plan.task.product.l, len(plan.task.product.edges)
-    for m in range(1, n):
-        ax.axvline(m * l, color="k", lw=0.6, alpha=0.5)
+    """Lines at the corners of the edges, or at the links between toolpath segments (at most 200)."""
+    ck = np.asarray(plan.task.product.corner_k)
+    for k in ck[:: max(1, ck.size // 200)]:
+        ax.axvline(k, color="k", lw=0.6, alpha=0.5)
+
+
+def _k_label(plan: Plan) -> str:
+    return "k (product DoF)" if isinstance(plan.task.product, ProductModel) else "k: path length along the cut (mm)"
 
 
 def _reference(plan: Plan) -> tuple[str, EvaluatedPath]:
@@ -62,7 +68,10 @@ def costmap_png(plan: Plan) -> bytes:
     ax = fig.add_axes((0.07, 0.11, 0.76, 0.8))
     cax = fig.add_axes((0.85, 0.11, 0.02, 0.8))
     cmap = colormaps["viridis"].with_extremes(bad="0.75")
-    im = ax.imshow(np.ma.masked_invalid(g.cost_mm.T), origin="lower", aspect="auto", cmap=cmap,
+    cost = g.cost_mm
+    if cost.shape[0] > 2000:  # a toolpath's thousands of rows: every n-th, the picture is 1100 px wide
+        cost = cost[:: int(np.ceil(cost.shape[0] / 2000))]
+    im = ax.imshow(np.ma.masked_invalid(cost.T), origin="lower", aspect="auto", cmap=cmap,
                    extent=(g.k[0], g.k[-1], a_deg[0], a_deg[-1]), interpolation="nearest")
     fig.colorbar(im, cax=cax, label="state cost |dx| (mm)")
     paths = [(plan.baseline, dict(color="white", ls="--", lw=1.2), "delta-alpha = 0 (paper)")]
@@ -74,7 +83,7 @@ def costmap_png(plan: Plan) -> bytes:
     for path, style, label in paths:
         ax.plot(*_wrap_breaks(path.k, rad_to_deg(path.dalpha)), label=label, **style)
     _corners(ax, plan)
-    ax.set_xlabel("k (product DoF)")
+    ax.set_xlabel(_k_label(plan))
     ax.set_ylabel("delta-alpha (deg)")
     ax.set_title(f"RMP cost map ({plan.task.resource.compliance.units} reading); grey: invalid states")
     ax.legend(loc="upper right", fontsize=8)
@@ -103,7 +112,7 @@ def deviation_png(plan: Plan) -> bytes:
         bx.plot(path.k, path.measure_mm(name), color=color, label=f"{name} part, planned")
     bx.plot(ref.k, ref.measure_mm("process"), color="tab:orange", ls=":", lw=1, label=f"process part, {ref_name}")
     _corners(bx, plan)
-    bx.set_xlabel("k (product DoF)")
+    bx.set_xlabel(_k_label(plan))
     bx.set_ylabel("|part of dx| (mm)")
     bx.set_title(f"by load ({plan.task.resource.compliance.units} reading, {plan.task.process.force_model} force): "
                  "the offset of Eq. 6 and the weight sag are static; the process part is what planning acts on",

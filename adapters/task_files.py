@@ -367,6 +367,8 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
             b = resd.sub("base_in_world")
             base_t = pose_from_xyz_mm_rpy_deg(b.vector("xyz_mm", [0, 0, 0]), b.vector("rpy_deg", [0, 0, 0]))
         robot = resd.get("robot")
+        if not isinstance(robot, str) or not robot.strip():
+            raise InputError(resd.field("robot"), robot, "must be the name of a bundled robot or a robot folder")
         if base_dir is not None and (base_dir / str(robot)).is_dir():
             robot = base_dir / str(robot)
         if "torque_unit" in resd.data:

@@ -180,18 +180,23 @@ class PathProduct:
         return self._frame_rot(self.span_tangent[i], z)
 
     def where(self, k: float) -> str:
-        """k in a message in the file's terms: the operation, the point and its line, the position in the
-        file's unit (the toolpath's frame): ``k = 19151.5 mm (operation 'SLOT1', point 1 of 101, line 4475,
-        at (-0.023, 1.7795, 1.9004) inch)``."""
+        """k in a message in the file's terms: the operation, the point (or the move between two) with its
+        line, and the position in the file's unit and frame, e.g. ``k = 19151.5 mm (operation 'SLOT1',
+        point 1 of 101, line 4475, at (-0.023, 1.7795, 1.9004) inch)``."""
         kk = float(self._check_k(np.array([k]))[0])
-        i = int(np.argmin(np.abs(self.k_nodes - kk)))
+        i = int(np.clip(np.searchsorted(self.k_nodes, kk, side="right") - 1, 0, len(self.k_nodes) - 1))
         s = int(self.segment_of_node[i])
         first = int(np.searchsorted(self.segment_of_node, s))
         seg, tp = self.toolpath.segments[s], self.toolpath
-        p = tp.in_file_units(seg.points_m[i - first])
-        exact = "" if abs(self.k_nodes[i] - kk) < 1e-6 else "near "
-        return (f"k = {kk:g} mm (operation {seg.operation!r}, {exact}point {i - first + 1} of {len(seg.points_m)}, "
-                f"line {int(self.lines[i])}, at ({', '.join(f'{x:.6g}' for x in p)}) {tp.length_unit})")
+        inv = np.linalg.inv(self.part_in_world)
+        p = tp.in_file_units(inv[:3, :3] @ self.position(np.array([kk]))[0] + inv[:3, 3])
+        at = f"at ({', '.join(f'{x:.6g}' for x in p)}) {tp.length_unit}"
+        n = i - first + 1
+        if abs(self.k_nodes[i] - kk) < 1e-6 or i + 1 >= len(self.k_nodes) or self.segment_of_node[i + 1] != s:
+            spot = f"point {n} of {len(seg.points_m)}, line {int(self.lines[i])}"
+        else:
+            spot = f"on the move to point {n + 1} of {len(seg.points_m)}, line {int(self.lines[i + 1])}"
+        return f"k = {kk:g} mm (operation {seg.operation!r}, {spot}, {at})"
 
     def cutting(self, k) -> np.ndarray:
         """1.0 where the tool cuts at k, 0.0 inside a link (no process force there)."""
@@ -214,17 +219,27 @@ class PathProduct:
         with np.errstate(divide="ignore"):
             return np.where(self.link_spans[i], self.link_seconds[i] / LINK_K_MM, 1e-3 / self.span_feed_m_s[i])
 
+    #: planning rows every this many mm of cut unless told otherwise (the edge product: 1 per k)
+    default_k_step = 2.0
+    #: the state cost is exact every 6 deg of delta-alpha, interpolated between (0.03 % of the cost at most
+    #: on the seed's square; benchmarks/bench_toolpath.py measures it on the toolpath)
+    default_exact_dalpha_step_deg = 6.0
+    #: the DP turns the spindle by at most 2 deg per mm within a cut (4 deg per 2 mm row): the joints
+    #: would allow tens of degrees per row at CAM feeds, which would cost memory and time for turns a
+    #: stiff plan does not make; the links between cuts are free
+    max_turn_deg_per_k = 2.0
+
     def k_grid(self, step: float = 1.0) -> np.ndarray:
-        """The planning rows: every point of the toolpath, and points every ``step`` mm at most between
-        them (a long straight move gets intermediate rows); no rows inside links."""
+        """The planning rows: each segment from its first to its last point in equal steps of at most
+        ``step`` mm (no rows inside links). The points of the toolpath themselves are :attr:`k_nodes`;
+        a plan is evaluated there (:meth:`samples`)."""
         step = finite_scalar("k_step", step, positive=True)
-        kn = self.k_nodes
-        gaps = np.diff(kn)
-        extra = np.where(self.link_spans, 0, np.ceil(gaps / step - 1e-9).astype(np.int64) - 1).clip(0)
-        if not extra.any():
-            return kn.copy()
-        span = np.repeat(np.arange(gaps.size), extra)
-        first = np.cumsum(extra) - extra
-        j = np.arange(span.size) - np.repeat(first, extra) + 1
-        fill = kn[span] + gaps[span] * j / (extra[span] + 1)
-        return np.sort(np.concatenate([kn, fill]))
+        a, b = self.segment_k[:, 0], self.segment_k[:, 1]
+        n = np.maximum(np.ceil((b - a) / step - 1e-9).astype(np.int64), 1)
+        seg = np.repeat(np.arange(a.size), n + 1)
+        j = np.arange(seg.size) - np.repeat(np.cumsum(n + 1) - (n + 1), n + 1)
+        return a[seg] + (b - a)[seg] * j / n[seg]
+
+    def samples(self, k_rows) -> np.ndarray:
+        """The k a plan on the rows ``k_rows`` is evaluated at: the rows and every point of the toolpath."""
+        return np.union1d(np.asarray(k_rows, dtype=float), self.k_nodes)

@@ -241,6 +241,16 @@ class ProductModel:
 
     #: the tool may stop at a corner to turn about its axis (seed Figure 9)
     stops_at_corners = True
+    #: planning rows every this much k unless told otherwise
+    default_k_step = 1.0
+    #: the state cost is exact at every grid column (the paper's)
+    default_exact_dalpha_step_deg = None
+    #: turns of the spindle within a cut are bounded by the joint speeds only
+    max_turn_deg_per_k = None
+
+    def samples(self, k_rows) -> np.ndarray:
+        """The k a plan on the rows ``k_rows`` is evaluated at: the rows themselves."""
+        return np.asarray(k_rows, dtype=float)
 
     @property
     def corner_k(self) -> np.ndarray:

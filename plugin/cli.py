@@ -23,14 +23,43 @@ EXAMPLES = """examples:
 """
 
 
-def _load(path: str, compliance_units: str | None):
-    """A task file: an AML project (.aml), a zipped project (.amlx/.zip) or a stiffmill task (.json), read by
-    the loader the planner service uses (:func:`stiffmill.plugin.projects.load_project`)."""
+def _toolpath_options(args, warnings: list):
+    """The toolpath options of the command line over those of its ``--process`` file (None for commands
+    without them); the process file's warnings go to ``warnings``."""
+    from stiffmill.adapters.toolpath_task import ToolpathOptions
+
+    if not hasattr(args, "depth_mm"):  # a command without the toolpath options
+        return None
+    base: dict = {}
+    if args.process is not None:
+        from stiffmill.adapters.process_files import load_process
+
+        base, notes = load_process(args.process)
+        warnings.extend(notes)
+    fields = {"robot": args.robot, "material": args.material, "depth_of_cut_mm": args.depth_mm,
+              "width_of_cut_mm": args.width_mm, "teeth": args.teeth, "spindle_rpm": args.spindle_rpm,
+              "tool_diameter_mm": args.tool_diameter_mm, "units": args.units,
+              "compliance_units": args.compliance_units, "rapid_mm_s": args.rapid_mm_s}
+    if args.part_frame is not None:
+        try:
+            fields["part_frame_mm_deg"] = tuple(float(x) for x in args.part_frame.split(","))
+        except ValueError:
+            raise InputError("--part-frame", args.part_frame, "must be six numbers X,Y,Z,A,B,C (mm, deg)") from None
+    if args.configuration is not None:
+        fields["configuration"] = args.configuration
+    return ToolpathOptions(**{**base, **{k: v for k, v in fields.items() if v is not None}})
+
+
+def _load(path: str, compliance_units: str | None, args=None):
+    """A task file: an AML project (.aml), a zipped project (.amlx/.zip), a CAM toolpath (.cl, .nc, .csv,
+    ..., with the toolpath options of ``args``) or a stiffmill task (.json), read by the loader the planner
+    service uses (:func:`stiffmill.plugin.projects.load_project`)."""
     from stiffmill.adapters.task_files import LoadedTask
     from stiffmill.plugin.projects import load_project, with_compliance_units
 
     warnings: list[str] = []
-    task = load_project(path, warnings=warnings)
+    options = None if args is None else _toolpath_options(args, warnings)
+    task = load_project(path, warnings=warnings, toolpath_options=options)
     for w in warnings:
         print(f"stiffmill: warning: {w}", file=sys.stderr)
     return LoadedTask(with_compliance_units(task, compliance_units, "--compliance-units"), path, warnings)
@@ -39,7 +68,7 @@ def _load(path: str, compliance_units: str | None):
 def cmd_demo(args) -> int:
     from stiffmill.plugin.demo import format_summary, summarise_cost_map
 
-    tf = _load(args.task, args.compliance_units)
+    tf = _load(args.task, args.compliance_units, args)
     cfg = tf.configuration if args.configuration is None else args.configuration
     s = summarise_cost_map(tf.task, cfg, args.k_step, args.dalpha_step_deg)
     print(format_summary(tf.task, cfg, s))
@@ -50,7 +79,7 @@ def cmd_state(args) -> int:
     from stiffmill.adapters.units import deg_to_rad, m_to_mm, rad_to_deg
     from stiffmill.core.cost import StateStatus, state_cost
 
-    tf = _load(args.task, args.compliance_units)
+    tf = _load(args.task, args.compliance_units, args)
     cfg = tf.configuration if args.configuration is None else args.configuration
     s = state_cost(tf.task, args.k, deg_to_rad(args.dalpha_deg), cfg, parts=True)
     status = StateStatus(int(s.status[0]))
@@ -87,12 +116,13 @@ def cmd_plan(args) -> int:
                   f"  ({time.perf_counter() - started:.2f} s)", file=sys.stderr, flush=True)
 
     t0 = time.perf_counter()
-    tf = _load(args.task, args.compliance_units)
+    tf = _load(args.task, args.compliance_units, args)
     t_import = time.perf_counter() - t0
     progress("import", 1.0)
     cfg = tf.configuration if args.configuration is None else args.configuration
     opts = PlanOptions(planner=args.planner, objective=args.objective, seed=args.seed, time_limit_s=args.time_limit,
-                       k_step=args.k_step, dalpha_step_deg=args.dalpha_step_deg)
+                       k_step=args.k_step, dalpha_step_deg=args.dalpha_step_deg,
+                       exact_dalpha_step_deg=args.exact_dalpha_step_deg)
     plan = plan_task(tf.task, cfg, opts, progress)
     t1 = time.perf_counter()
     files = plan_files(plan, program_name(args.task), {"import": round(t_import, 6)}, tf.warnings)
@@ -156,6 +186,12 @@ def format_plan_summary(plan) -> str:
         if path.stops:
             lines.append(f"  {name}: stops at corners to turn the spindle: " + ", ".join(
                 f"k {k:g} ({a0:.0f} -> {a1:.0f} deg)" for k, a0, a1 in path.stops))
+    if p.links:
+        slow = [(k, r, j) for k, r, j, _ in p.links if j > r * (1 + 1e-9)]
+        lines.append(f"  optimised: {len(p.links)} links between cuts; the spindle re-orients by up to "
+                     f"{max(d for *_, d in p.links):.0f} deg during them" + (
+                         f"; {len(slow)} take longer than their rapid, for the joints (longest "
+                         f"{max(j for *_, j in slow):.2f} s)" if slow else ""))
     if not p.valid:
         lines += ["  WARNING, the planned path is not a valid motion:"] + [f"    {v}" for v in p.violations]
     if not b.valid:
@@ -273,7 +309,7 @@ def cmd_request(args) -> int:
 def cmd_fmu(args) -> int:
     from stiffmill.adapters.fmu_build import build_fmu
 
-    tf = _load(args.task, args.compliance_units)
+    tf = _load(args.task, args.compliance_units, args)
     path = build_fmu(tf.task.resource, args.out, fmi=args.fmi)
     res = tf.task.resource
     print(f"wrote {path}: FMI {args.fmi}.0 Model Exchange + Co-Simulation, {res.robot.name} with tool "
@@ -304,10 +340,26 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     def common(sp):
-        sp.add_argument("task", help="task file: an AML project (.aml, or zipped as .amlx/.zip) or a stiffmill task (.json)")
+        sp.add_argument("task", help="task file: an AML project (.aml, or zipped as .amlx/.zip), a CAM toolpath "
+                                     "(APT CL .cl/.apt/.cls, G-code .nc/.ngc/.gcode/.tap, points .csv) or a "
+                                     "stiffmill task (.json)")
         _units_option(sp)
         sp.add_argument("--configuration", type=int, choices=range(8), metavar="0..7",
                         help="KUKA Status of the IK branch (default: the task's)")
+        tp = sp.add_argument_group("toolpath tasks", "what a CAM toolpath does not state")
+        tp.add_argument("--process", metavar="FILE.json",
+                        help="a stiffmill.process/1 file with the values below (the options given here override it)")
+        tp.add_argument("--robot", help="bundled robot or robot folder (default kuka_kr270_r2700_ultra)")
+        tp.add_argument("--part-frame", metavar="X,Y,Z,A,B,C",
+                        help="the toolpath's origin in the robot's world: mm and deg (KUKA A, B, C)")
+        tp.add_argument("--depth-mm", type=float, help="depth of cut a_p (mm)")
+        tp.add_argument("--width-mm", type=float, help="width of cut a_e (mm; default: a full slot)")
+        tp.add_argument("--teeth", type=int, help="teeth of the cutter")
+        tp.add_argument("--material", help="work material of the table (default S235JR)")
+        tp.add_argument("--spindle-rpm", type=float, help="spindle speed (default: the toolpath's)")
+        tp.add_argument("--tool-diameter-mm", type=float, help="cutter diameter (default: the toolpath's)")
+        tp.add_argument("--units", choices=["mm", "inch"], help="length unit of a toolpath that does not state it")
+        tp.add_argument("--rapid-mm-s", type=float, help="speed of the linking moves between cuts (default 250)")
 
     d = sub.add_parser("demo", help="evaluate and summarise the state-cost map of a task")
     common(d)
@@ -373,8 +425,12 @@ def build_parser() -> argparse.ArgumentParser:
     _objective_option(pl)
     pl.add_argument("--seed", type=int, default=1)
     pl.add_argument("--time-limit", type=float, default=10.0, help="T-RRT time limit in s (default 10)")
-    pl.add_argument("--k-step", type=float, default=1.0)
-    pl.add_argument("--dalpha-step-deg", type=float, default=1.0)
+    pl.add_argument("--k-step", type=float, default=None,
+                    help="planning grid step in k (default: 1 on edge tasks; 2 mm of cut on toolpaths)")
+    pl.add_argument("--dalpha-step-deg", type=float, default=1.0, help="planning grid step in delta-alpha (default 1 deg)")
+    pl.add_argument("--exact-dalpha-step-deg", type=float, default=None,
+                    help="evaluate the state cost exactly every this many deg and interpolate between (default: "
+                         "every grid step on edge tasks, 6 deg on toolpaths)")
     pl.set_defaults(func=cmd_plan)
 
     s = sub.add_parser("state", help="evaluate one state (k, delta-alpha) in detail")

@@ -65,7 +65,8 @@ DEFAULT_LIMITS = ProjectLimits()
 
 
 def project_kind(path: str | Path, encoding: str | None = None) -> str:
-    """"aml", "zip" or "json": from the encoding if given, else from the file name (anything else is JSON)."""
+    """"aml", "zip", "toolpath" or "json": from the encoding if given, else from the file name (a CAM
+    toolpath by its suffix, anything else is JSON)."""
     if encoding is not None:
         enc = encoding.split(";", 1)[0].strip()
         if enc not in _KINDS:
@@ -77,6 +78,10 @@ def project_kind(path: str | Path, encoding: str | None = None) -> str:
         return "aml"
     if name.endswith((".amlx", ".zip")):
         return "zip"
+    from stiffmill.adapters.toolpaths import TOOLPATH_SUFFIXES
+
+    if Path(name).suffix in TOOLPATH_SUFFIXES:
+        return "toolpath"
     return "json"
 
 
@@ -233,13 +238,14 @@ def _check_file(path: Path, limits: ProjectLimits) -> None:
 
 
 def load_project(source: str | Path | bytes, encoding: str | None = None, *, workdir: str | Path | None = None,
-                 limits: ProjectLimits = DEFAULT_LIMITS, warnings: list | None = None):
+                 limits: ProjectLimits = DEFAULT_LIMITS, warnings: list | None = None, toolpath_options=None):
     """The task of a project, a :class:`~stiffmill.core.task.MillingTask` (its IK configuration inside).
 
     ``warnings``, if given, receives the importer's warnings (strings naming file, line and element).
 
-    ``source`` is a path (its kind from ``encoding``, else from its suffix: .aml, .amlx/.zip, anything else
-    a JSON task) or the bytes of a request (``encoding`` required). A zip is unpacked into ``workdir`` (an
+    ``source`` is a path (its kind from ``encoding``, else from its suffix: .aml, .amlx/.zip, a CAM toolpath
+    -- .cl/.apt/.cls, .nc/.ngc/.gcode/.tap, .csv -- with ``toolpath_options``
+    (:class:`~stiffmill.adapters.toolpath_task.ToolpathOptions`), anything else a JSON task) or the bytes of a request (``encoding`` required). A zip is unpacked into ``workdir`` (an
     empty folder the caller removes) or into a temporary folder removed on return. Raises
     :class:`~stiffmill.core.errors.InputError` (one line; for AML, an ``AmlError``).
     """
@@ -259,6 +265,13 @@ def load_project(source: str | Path | bytes, encoding: str | None = None, *, wor
         payload, kind, label = None, project_kind(path, encoding), str(source)
         prefix = label + "/"
         _check_file(path, limits)
+        if kind == "toolpath":
+            from stiffmill.adapters.toolpath_task import ToolpathOptions, load_toolpath_task
+
+            tf = load_toolpath_task(path, toolpath_options or ToolpathOptions())
+            if warnings is not None:
+                warnings.extend(tf.warnings)
+            return tf.task
         if kind == "json":
             from stiffmill.adapters.task_files import load_task
 

@@ -22,13 +22,19 @@ __all__ = ["worker_main", "plan_request", "grid_states", "DEFAULT_MAX_STATES"]
 DEFAULT_MAX_STATES = 2_000_000
 
 
-def grid_states(task, k_step: float, dalpha_step_deg: float) -> int:
-    """How many (k, delta-alpha) states the planner's grid holds: (k_max/k_step + 1) x (range/step + 1).
+def grid_states(task, k_step: float | None, dalpha_step_deg: float) -> int:
+    """How many (k, delta-alpha) states the planner's grid holds: (k_max/k_step + 1) x (range/step + 1)
+    (``k_step`` None: the product's default).
 
     Computed without building the grid; steps that do not divide their range into whole steps raise
-    :class:`~stiffmill.core.errors.InputError` (as the planner would, after allocating).
+    :class:`~stiffmill.core.errors.InputError` (as the planner would, after allocating). On a toolpath
+    the rows are counted per segment (each gets whole steps).
     """
     from stiffmill.core.errors import InputError
+    from stiffmill.core.product import ProductModel
+
+    if k_step is None:
+        k_step = task.product.default_k_step
 
     for name, v in (("k_step", k_step), ("dalpha_step_deg", dalpha_step_deg)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
@@ -39,7 +45,10 @@ def grid_states(task, k_step: float, dalpha_step_deg: float) -> int:
     na = (hi - lo) / float(deg_to_rad(dalpha_step_deg))
     if not (math.isfinite(nk) and math.isfinite(na)) or nk > 1e15 or na > 1e15:
         return 2 ** 63  # beyond any limit
-    if abs(nk - round(nk)) > 1e-9:
+    if not isinstance(task.product, ProductModel):  # a toolpath: whole steps per segment, a row more each
+        lengths = task.product.segment_k[:, 1] - task.product.segment_k[:, 0]
+        nk = float(sum(max(math.ceil(x / k_step - 1e-9), 1) for x in lengths)) + len(lengths) - 1
+    elif abs(nk - round(nk)) > 1e-9:
         raise InputError("options.k_step", k_step, f"does not divide n*l = {k_max:g} into whole steps")
     if hi > lo and (abs(na - round(na)) > 1e-6 or round(na) < 1):
         raise InputError("options.dalpha_step_deg", dalpha_step_deg,

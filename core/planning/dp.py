@@ -119,6 +119,10 @@ def transition_steps(grid: RmpGrid, objective: str, epsilon: float = DEFAULT_EPS
     links = space.link_rows(grid.k)  # rows across a link between toolpath segments: _link_relax plans them
     dt_cut = np.delete(dt, links)
     bound = int(min(na - 1, np.ceil(np.sum(v) * (dt_cut.max() if dt_cut.size else 0.0) / grid.dalpha_step)))
+    cap = space.task.product.max_turn_deg_per_k  # a toolpath's planning bound on turns within a cut
+    if cap is not None:
+        dk_cut = np.delete(dk, links)
+        bound = min(bound, int(np.ceil(cap * (dk_cut.max() if dk_cut.size else 0.0) / step_deg - 1e-9)))
     q_joint = [np.ascontiguousarray(q[..., jn], dtype=np.float32) for jn in range(6)]
     limit = (v[None, :] * dt[:, None]).astype(np.float32)  # (nk-1, 6) largest joint change per row
     corner_rows = np.flatnonzero(shift != 0)

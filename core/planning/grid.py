@@ -68,10 +68,16 @@ class RmpGrid:
 
 
 def evaluate_grid(space: RmpSpace, k_step: float = 1.0, dalpha_step_deg: float = 1.0,
-                  workers: int | None = None, parts: bool = False) -> RmpGrid:
+                  workers: int | None = None, parts: bool = False,
+                  exact_dalpha_step_deg: float | None = None) -> RmpGrid:
     """Evaluate state costs and validity on the grid of the RMP bounds (Eq. 14) with the given steps.
 
     ``parts`` also evaluates the process part of the deviation (for the ``process`` objective).
+    ``exact_dalpha_step_deg`` (a whole multiple of the grid step, dividing the range): the state cost is
+    evaluated exactly on those columns only and interpolated between them -- cubic (Catmull-Rom) for the
+    costs, linear for the joint values; a column between two exact ones is valid where both are. The
+    state cost is smooth in delta-alpha (0.03 % of it at most from 6 deg on the seed's square), and
+    every planned path is evaluated exactly; None evaluates every column exactly.
     """
     import time
 
@@ -83,20 +89,99 @@ def evaluate_grid(space: RmpSpace, k_step: float = 1.0, dalpha_step_deg: float =
     if abs(count - round(count)) > 1e-6 or round(count) < 1:
         raise InputError("dalpha_step_deg", dalpha_step_deg,
                          f"does not divide the delta-alpha range [{np.degrees(lo):g}, {np.degrees(hi):g}] deg into whole steps")
-    a = np.linspace(lo, hi, int(round(count)) + 1)
+    na = int(round(count)) + 1
+    a = np.linspace(lo, hi, na)
+    every = 1
+    if exact_dalpha_step_deg is not None:
+        ratio = finite_scalar("exact_dalpha_step_deg", exact_dalpha_step_deg, positive=True) / dalpha_step_deg
+        every = int(round(ratio))
+        if abs(ratio - every) > 1e-6 or (na - 1) % max(every, 1):
+            raise InputError("exact_dalpha_step_deg", exact_dalpha_step_deg,
+                             f"must be a whole multiple of dalpha_step_deg = {dalpha_step_deg:g} that divides the range")
     t0 = time.perf_counter()
-    kk, aa = np.meshgrid(k, a, indexing="ij")
+    cols = a[::every]
+    kk, aa = np.meshgrid(k, cols, indexing="ij")
     s = state_cost(task, kk, aa, space.configuration, workers, parts=parts)
     shape = kk.shape
     validity = state_validity(task, s.q, s.status != StateStatus.UNREACHABLE, space.thresholds).reshape(shape)
     ok = validity == Validity.VALID
     cost = np.where(ok, s.cost_m.reshape(shape) * 1e3, np.nan)
     dev_product = np.where(ok[..., None], s.deviation_product_m.reshape(shape + (3,)) * 1e3, np.nan)
+    q = s.q.reshape(shape + (6,))
     process = None
     if s.parts is not None:
         process = np.where(ok, np.linalg.norm(s.parts.process_m, axis=-1).reshape(shape) * 1e3, np.nan)
-    return RmpGrid(space, k, a, cost, s.q.reshape(shape + (6,)), validity, time.perf_counter() - t0,
-                   dev_product, process)
+    if every > 1:
+        circular = abs(hi - lo - 2 * np.pi) < 1e-9
+        cost, dev_product, q, validity, process = _refine(every, circular, cost, dev_product, q, validity, process)
+    return RmpGrid(space, k, a, cost, q, validity, time.perf_counter() - t0, dev_product, process)
+
+
+def _refine(every: int, circular: bool, cost, dev_product, q, validity, process):
+    """The exact columns (every ``every``-th of the grid) interpolated onto every column.
+
+    Column ``b * every + r`` lies at u = r / every between exact columns b and b + 1: for each r the
+    weights are scalars, so each output is a few multiply-adds of whole (nk, n - 1) slices."""
+    nk, n_exact = cost.shape
+    n_fine = (n_exact - 1) * every + 1
+
+    def neighbours(v):
+        """(p0, p1, p2, p3) for the intervals b = 0 .. n-2: columns b-1, b, b+1, b+2 (wrapped or clamped)."""
+        p1, p2 = v[:, :-1], v[:, 1:]
+        if circular:  # the last exact column is the first
+            body = v[:, :-1]
+            p0 = np.concatenate([body[:, -1:], body[:, :-1]], axis=1)
+            p3 = np.concatenate([v[:, 2:], v[:, 1:2]], axis=1)
+        else:
+            p0 = np.concatenate([v[:, :1], v[:, :-2]], axis=1)
+            p3 = np.concatenate([v[:, 2:], v[:, -1:]], axis=1)
+        return p0, p1, p2, p3
+
+    def cubic(v):
+        """Catmull-Rom where the four neighbours are finite, linear where only the two are."""
+        out = np.empty((nk, n_fine) + v.shape[2:], dtype=v.dtype)
+        p0, p1, p2, p3 = neighbours(v)
+        for r in range(every):
+            u = r / every
+            w0, w1, w2, w3 = (-u + 2 * u * u - u ** 3) / 2, (2 - 5 * u * u + 3 * u ** 3) / 2, \
+                (u + 4 * u * u - 3 * u ** 3) / 2, (-u * u + u ** 3) / 2
+            c = w0 * p0 + w1 * p1 + w2 * p2 + w3 * p3
+            bad = ~np.isfinite(c)
+            if bad.any():
+                c[bad] = (p1 + u * (p2 - p1))[bad]
+            out[:, r:-1:every] = c
+        out[:, -1] = v[:, -1]
+        return out
+
+    def linear_angles(v):
+        """Linear, A4 and A6 the short way round (their values may leave (-pi, pi]; differences wrap), in
+        single precision: the motion checks of the DP use them so (0.5 urad against steps of ~0.02 rad)."""
+        out = np.empty((nk, n_fine, 6), dtype=np.float32)
+        p1, p2 = v[:, :-1], v[:, 1:]
+        d = p2 - p1
+        d[..., 3::2] -= (2 * np.pi) * np.rint(d[..., 3::2] / (2 * np.pi))
+        for r in range(every):
+            out[:, r:-1:every] = p1 + (r / every) * d
+        out[:, -1] = v[:, -1]
+        return out
+
+    fine_validity = np.empty((nk, n_fine), dtype=validity.dtype)
+    v1, v2 = validity[:, :-1], validity[:, 1:]
+    between = np.where((v1 == Validity.VALID) & (v2 == Validity.VALID), Validity.VALID, np.maximum(v1, v2))
+    fine_validity[:, 0:-1:every] = v1
+    for r in range(1, every):
+        fine_validity[:, r:-1:every] = between
+    fine_validity[:, -1] = validity[:, -1]
+    ok = fine_validity == Validity.VALID
+    cost_f = cubic(cost)
+    cost_f[~ok] = np.nan
+    dev_f = cubic(dev_product)
+    dev_f[~ok] = np.nan
+    proc_f = None
+    if process is not None:
+        proc_f = cubic(process)
+        proc_f[~ok] = np.nan
+    return cost_f, dev_f, linear_angles(q), fine_validity, proc_f
 
 
 def invalid_k_ranges(grid: RmpGrid) -> list[tuple[float, float, str]]:

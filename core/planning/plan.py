@@ -48,9 +48,12 @@ class PlanOptions:
     time_limit_s: float = 10.0
     epsilon: float = DEFAULT_EPSILON
     trrt_restarts: int = 4
-    k_step: float = 1.0
+    k_step: float | None = None  # None: the product's (1 per k on edges, 2 mm on a toolpath)
     dalpha_step_deg: float = 1.0
     thresholds: ValidityThresholds = field(default_factory=ValidityThresholds)
+    # the state cost is evaluated exactly every this many deg of delta-alpha and interpolated between
+    # (None: the product's -- every grid column on edges, every 6 deg on a toolpath; see evaluate_grid)
+    exact_dalpha_step_deg: float | None = None
 
     def __post_init__(self):
         if self.planner not in PLANNERS:
@@ -188,13 +191,36 @@ def best_constant_heading(grid: RmpGrid, objective: str, candidates: int = 5,
         if not np.isfinite(value[j]) or (n >= candidates and best is not None):
             break
         psi = float(grid.dalpha[j])
-        k, da = constant_heading_samples(space, grid.k, psi)
+        k, da = constant_heading_samples(space, space.task.product.samples(grid.k), psi)
         if np.any(da < lo - 1e-12) or np.any(da > hi + 1e-12):
             continue  # off the grid, the exact heading leaves the process range on some edge
         path = evaluate_path(space, k, da)
         if path.valid and (best is None or path.objective_value(sel) < best[1].objective_value(sel)):
             best = (psi, path)
     return best
+
+
+def _exact_step(default_deg: float, step_deg: float, bounds) -> float | None:
+    """The largest whole multiple of the grid step up to ``default_deg`` that divides the delta-alpha range
+    (None: every column)."""
+    columns = int(round((bounds[1] - bounds[0]) / np.radians(step_deg)))
+    m = max(1, int(default_deg / step_deg + 1e-9))
+    while m > 1 and columns % m:
+        m -= 1
+    return None if m == 1 else m * step_deg
+
+
+def on_samples(space: RmpSpace, k: np.ndarray, dalpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A grid path (k, dalpha) at the product's evaluation samples (:meth:`samples`): the same path on
+    edges; on a toolpath, delta-alpha interpolated (the short way round) at every point of the toolpath."""
+    ks = space.task.product.samples(k)
+    if ks.size == k.size and np.array_equal(ks, k):
+        return k, dalpha
+    da = np.interp(ks, k, np.unwrap(dalpha))
+    lo, hi = space.bounds[1]
+    if hi - lo >= 2 * np.pi - 1e-9:
+        da = lo + np.mod(da - lo, 2 * np.pi)
+    return ks, np.clip(da, lo, hi)
 
 
 def plan_task(task: MillingTask, configuration: int | None = None, options: PlanOptions = PlanOptions(),
@@ -211,8 +237,13 @@ def plan_task(task: MillingTask, configuration: int | None = None, options: Plan
     timings: dict = {}
     t0 = time.perf_counter()
     space = RmpSpace(task, configuration, options.thresholds)
-    grid = evaluate_grid(space, options.k_step, options.dalpha_step_deg,
-                         parts=STATE_COST_OF[options.objective] == "process")
+    prod = task.product
+    k_step = prod.default_k_step if options.k_step is None else options.k_step
+    exact = options.exact_dalpha_step_deg
+    if exact is None and prod.default_exact_dalpha_step_deg is not None:
+        exact = _exact_step(prod.default_exact_dalpha_step_deg, options.dalpha_step_deg, space.bounds[1])
+    grid = evaluate_grid(space, k_step, options.dalpha_step_deg,
+                         parts=STATE_COST_OF[options.objective] == "process", exact_dalpha_step_deg=exact)
     timings["cost_map"] = time.perf_counter() - t0
     report("cost_map", 1.0)
 
@@ -230,8 +261,9 @@ def plan_task(task: MillingTask, configuration: int | None = None, options: Plan
     report("planning", 1.0)
 
     t2 = time.perf_counter()
+    k, dalpha = on_samples(space, k, dalpha)  # a toolpath's plan at every point of the toolpath
     path = evaluate_path(space, k, dalpha, options.epsilon)
-    k0, dalpha0 = baseline_samples(space, grid.k)
+    k0, dalpha0 = baseline_samples(space, prod.samples(grid.k))
     baseline = evaluate_path(space, k0, dalpha0, options.epsilon)
     constant = best_constant_heading(grid, options.objective)
     baselines = {"delta_alpha_zero": baseline, "constant_heading": None if constant is None else constant[1],

@@ -76,7 +76,7 @@ def test_costmap_npz_holds_the_grid_and_the_paths(plan, square):
     assert z["k"].tolist() == list(np.arange(401.0)) and z["dalpha_deg"][[0, -1]].tolist() == [-180.0, 180.0]
     for i, j in ((0, 0), (150, 20), (400, 72)):  # the grid against the single-state cost of Eq. 6-11
         one = state_cost(square.task, z["k"][i], np.radians(z["dalpha_deg"][j]), square.configuration)
-        assert z["state_cost_mm"][i, j] == pytest.approx(one.cost_m * 1e3, rel=1e-9)
+        assert z["state_cost_mm"][i, j] == pytest.approx(one.cost_m * 1e3, rel=1e-6)  # float32
     np.testing.assert_array_equal(z["planned_k"], plan.path.k)
     assert "constant_heading_k" in z.files and np.all(z["delta_alpha_zero_dalpha_deg"][:101] == 0)
 

@@ -1,0 +1,149 @@
+"""A milling task from a CAM toolpath: the toolpath placed by the part frame, a bundled robot, the process.
+
+The toolpath states the path, its feeds and (where it does) the tool and the spindle; what it does not
+state -- the depth and width of cut, the cutter's teeth, the material, where the part sits in the cell --
+comes from :class:`ToolpathOptions` (the command line's ``--depth-mm`` ..., an AML project, or a service
+request's options). Nothing is guessed: a quantity neither the file nor the options give is an error
+naming the option.
+
+Stated simplification: one set of cutting parameters for the whole program (constant engagement); the
+feed in it, which sets the feed per tooth of the force model, is the programmed feed over most of the
+cut length (the length-weighted median), recorded in the task's notes.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from stiffmill.core.errors import InputError
+from stiffmill.core.force import CuttingParameters, material
+from stiffmill.core.frames import euler_zyx
+from stiffmill.core.path_product import DEFAULT_RAPID_M_S, PathProduct
+from stiffmill.core.process import ProcessModel
+from stiffmill.core.task import MillingTask
+from stiffmill.core.toolpath import Toolpath
+
+from .resource_files import bundled_robots, load_resource
+from .task_files import LoadedTask
+from .units import deg_to_rad, m_to_mm, mm_to_m
+
+__all__ = ["ToolpathOptions", "task_from_toolpath", "load_toolpath_task", "part_frame"]
+
+
+@dataclass(frozen=True)
+class ToolpathOptions:
+    """What a toolpath task needs beyond the file, in the user's units (mm, deg, rpm).
+
+    ``part_frame_mm_deg``: X, Y, Z (mm) and A, B, C (deg, KUKA's Z-Y'-X'') of the toolpath's origin in
+    the robot's world; ``tool``: the spindle mount of the robot folder; ``tool_diameter_mm`` and
+    ``spindle_rpm`` override the file's; ``units`` is the toolpath's length unit where the file does not
+    state it.
+    """
+
+    robot: str = "kuka_kr270_r2700_ultra"
+    tool: str = "spindle_across_a6"
+    part_frame_mm_deg: tuple = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    material: str = "S235JR"
+    depth_of_cut_mm: float | None = None
+    width_of_cut_mm: float | None = None
+    teeth: int | None = None
+    spindle_rpm: float | None = None
+    tool_diameter_mm: float | None = None
+    units: str | None = None
+    compliance_units: str | None = None
+    configuration: int = 2
+    rapid_mm_s: float = DEFAULT_RAPID_M_S * 1e3
+
+
+def part_frame(xyz_abc) -> np.ndarray:
+    """(4, 4) transform (m) of X, Y, Z (mm), A, B, C (deg, KUKA Z-Y'-X'')."""
+    v = np.asarray(xyz_abc, dtype=float)
+    if v.shape != (6,) or not np.all(np.isfinite(v)):
+        raise InputError("--part-frame", list(np.ravel(v)), "must be six numbers X,Y,Z,A,B,C (mm, deg)")
+    t = np.eye(4)
+    t[:3, :3] = euler_zyx(*deg_to_rad(v[3:]))
+    t[:3, 3] = mm_to_m(v[:3])
+    return t
+
+
+def _cut_feed(tp: Toolpath) -> float:
+    """The programmed feed over most of the cut length (m/s): the length-weighted median."""
+    f = np.concatenate([s.feed_m_s[1:] for s in tp.segments])
+    w = np.concatenate([np.linalg.norm(np.diff(s.points_m, axis=0), axis=1) for s in tp.segments])
+    order = np.argsort(f)
+    c = np.cumsum(w[order])
+    return float(f[order][np.searchsorted(c, 0.5 * c[-1])])
+
+
+def task_from_toolpath(tp: Toolpath, options: ToolpathOptions = ToolpathOptions(), name: str = "") -> LoadedTask:
+    """The milling task of a toolpath (see the module docstring); ``warnings`` carry the reader's and
+    the notes on what was taken from where."""
+    o = options
+    notes = list(tp.warnings)
+    states_tool = any(s.tool is not None and s.tool.diameter_m is not None for s in tp.segments)
+    states_rpm = any(s.spindle_rpm is not None for s in tp.segments)
+    missing = [opt for opt, given in (("--depth-mm", o.depth_of_cut_mm), ("--teeth", o.teeth),
+                                      ("--tool-diameter-mm", o.tool_diameter_mm if not states_tool else 0),
+                                      ("--spindle-rpm", o.spindle_rpm if not states_rpm else 0)) if given is None]
+    if missing:
+        raise InputError(", ".join(missing), InputError.NO_VALUE,
+                         f"{tp.source} does not state {'it' if len(missing) == 1 else 'them'} (a toolpath never states "
+                         "the depth of cut and the teeth): give them as options or in a process file (--process)")
+    if o.robot not in bundled_robots() and not Path(o.robot).is_dir():
+        raise InputError("--robot", o.robot, f"is no bundled robot ({', '.join(bundled_robots())}) nor a robot folder")
+    diameters = {s.tool.diameter_m for s in tp.segments if s.tool is not None and s.tool.diameter_m is not None}
+    if o.tool_diameter_mm is not None:
+        d_m = float(mm_to_m(o.tool_diameter_mm))
+    elif len(diameters) == 1:
+        d_m = diameters.pop()
+        notes.append(f"{tp.source}: tool diameter {m_to_mm(d_m):g} mm from the toolpath")
+    elif diameters:  # several cutters: the one that cuts most of the length
+        by_d: dict = {}
+        for s in tp.segments:
+            if s.tool is not None and s.tool.diameter_m is not None:
+                by_d[s.tool.diameter_m] = by_d.get(s.tool.diameter_m, 0.0) + s.length_m
+        d_m = max(by_d, key=by_d.get)
+        notes.append(f"{tp.source}: {len(by_d)} cutters ({', '.join(f'{m_to_mm(d):g}' for d in sorted(by_d))} mm); the "
+                     f"process force is that of the {m_to_mm(d_m):g} mm one, which cuts most of the length (one "
+                     "process for the whole program)")
+    else:
+        raise InputError("--tool-diameter-mm", InputError.NO_VALUE, f"{tp.source} states no cutter (TLDATA, CUTTER, "
+                                                                    "T word): give the tool diameter")
+    rpms = {s.spindle_rpm for s in tp.segments if s.spindle_rpm is not None}
+    if o.spindle_rpm is not None:
+        rpm = float(o.spindle_rpm)
+    elif rpms:
+        rpm = max(rpms)
+        notes.append(f"{tp.source}: spindle speed {rpm:g} rpm from the toolpath")
+    else:
+        raise InputError("--spindle-rpm", InputError.NO_VALUE, f"{tp.source} states no spindle speed (SPINDL, S word)")
+    directions = {s.spindle_direction for s in tp.segments if s.spindle_direction is not None}
+    feed = _cut_feed(tp)
+    notes.append(f"{tp.source}: one process for the whole program: feed {m_to_mm(feed):g} mm/s (the programmed "
+                 f"feed over most of the cut length), depth {o.depth_of_cut_mm:g} mm, "
+                 + (f"width {o.width_of_cut_mm:g} mm" if o.width_of_cut_mm is not None else "full slot")
+                 + f", {o.teeth} teeth, {o.material}")
+    cutting = CuttingParameters(spindle_speed_rpm=rpm, feed_rate_m_s=feed,
+                                depth_of_cut_m=float(mm_to_m(o.depth_of_cut_mm)), teeth=o.teeth,
+                                tool_diameter_m=d_m,
+                                width_of_cut_m=None if o.width_of_cut_mm is None else float(mm_to_m(o.width_of_cut_mm)),
+                                spindle_direction=directions.pop() if len(directions) == 1 else "cw")
+    process = ProcessModel(cutting, material(o.material))
+    resource = load_resource(o.robot, o.tool, None, o.compliance_units)
+    product = PathProduct(tp, part_frame(o.part_frame_mm_deg), float(mm_to_m(o.rapid_mm_s)))
+    task = MillingTask(product, process, resource, name or tp.source, o.configuration)
+    return LoadedTask(task, tp.source, notes)
+
+
+def load_toolpath_task(path: str | Path, options: ToolpathOptions = ToolpathOptions(), kind: str | None = None,
+                       text: str | None = None) -> LoadedTask:
+    """Read a toolpath file (or ``text`` with ``path`` as its name) and build its task."""
+    from .toolpaths import read_toolpath
+
+    if text is None:
+        tp = read_toolpath(path, kind, units=options.units)
+    else:
+        tp = read_toolpath(kind=kind, text=text, source=str(path), units=options.units)
+    return task_from_toolpath(tp, options, Path(str(path)).stem)

@@ -1,0 +1,127 @@
+"""A milling task from a CAM toolpath, end to end: G-code and CL read, placed by the part frame, planned; the
+TCP frames follow the program's points, errors speak in the file's terms, and the command line writes it all."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from stiffmill.adapters.toolpath_task import ToolpathOptions, load_toolpath_task, part_frame
+from stiffmill.core.errors import InputError, PlanningError
+from stiffmill.core.frames import euler_zyx
+from stiffmill.core.planning.plan import PlanOptions, plan_task
+
+# two passes of a 60 x 40 mm rectangle's long sides, in mm, the tool pointing down (G17)
+GCODE = """%
+(RECT FINISH)
+G21 G17 G90
+T1 M6
+S6000 M3
+G0 X0 Y0 Z5
+G1 Z-1 F300
+G1 X60 Y0 F600
+G1 X60 Y40
+G1 X0 Y40
+G1 X0 Y0
+G0 Z5
+(SECOND PASS)
+G0 X10 Y10
+G1 Z-1 F300
+G1 X50 Y10 F600
+G1 X50 Y30
+G0 Z5
+M30
+%
+"""
+FRAME = (1250.0, -20.0, 100.0, 30.0, 0.0, 0.0)  # X, Y, Z mm; A (about z) 30 deg
+
+
+def _options(**kw):
+    base = dict(part_frame_mm_deg=FRAME, depth_of_cut_mm=1.0, teeth=4, tool_diameter_mm=8.0)
+    base.update(kw)
+    return ToolpathOptions(**base)
+
+
+@pytest.fixture(scope="module")
+def rect(tmp_path_factory):
+    p = tmp_path_factory.mktemp("tp") / "rect.nc"
+    p.write_text(GCODE)
+    return p
+
+
+def test_the_frames_follow_the_program_through_the_part_frame(rect):
+    tf = load_toolpath_task(rect, _options())
+    plan = plan_task(tf.task, options=PlanOptions(dalpha_step_deg=2.0))
+    assert plan.path.valid, plan.path.violations
+    # the program's cutting points, placed by hand: rotate 30 deg about z, then translate
+    c, s = np.cos(np.radians(30)), np.sin(np.radians(30))
+    pts = np.array([[0, 0, -1], [60, 0, -1], [60, 40, -1], [0, 40, -1], [0, 0, -1],
+                    [10, 10, -1], [50, 10, -1], [50, 30, -1]], dtype=float)
+    world = pts @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]).T + FRAME[:3]
+    base = np.linalg.inv(tf.task.resource.world_in_base)  # the TCP frames are in the robot base frame
+    tcp = (base @ plan.path.tcp_frames)[:, :3, 3] * 1e3
+    for p in world:  # every program point is a sample of the plan, to 1e-6 mm
+        assert np.min(np.linalg.norm(tcp - p, axis=1)) < 1e-6
+    np.testing.assert_allclose((base @ plan.path.tcp_frames)[:, :3, 2], np.tile([0, 0, -1.0], (len(tcp), 1)),
+                               atol=1e-12)  # the tool points down everywhere
+    tp = tf.task.product.toolpath
+    assert tp.length_unit == "mm" and tp.operations == ["RECT FINISH", "SECOND PASS"]
+    assert tf.task.process.cutting.spindle_speed_rpm == 6000  # the S word
+    assert tf.task.process.cutting.feed_rate_m_s == pytest.approx(0.01)  # F600 mm/min over most of the cut
+    assert len(plan.path.links) == 1 and plan.path.k[-1] == pytest.approx(200 + 60, abs=1e-3)  # mm of cut
+
+
+def test_part_frame_is_kuka_abc():
+    t = part_frame((100, 200, 300, 10, 20, 30))
+    np.testing.assert_allclose(t[:3, :3], euler_zyx(*np.radians([10, 20, 30])))
+    np.testing.assert_allclose(t[:3, 3], [0.1, 0.2, 0.3])
+    with pytest.raises(InputError, match="--part-frame"):
+        part_frame((1, 2, 3))
+
+
+def test_what_the_toolpath_does_not_state_is_asked_for(rect):
+    with pytest.raises(InputError, match="--depth-mm"):
+        load_toolpath_task(rect, _options(depth_of_cut_mm=None))
+    with pytest.raises(InputError, match="--teeth"):
+        load_toolpath_task(rect, _options(teeth=None))
+    with pytest.raises(InputError, match="--tool-diameter-mm"):
+        load_toolpath_task(rect, _options(tool_diameter_mm=None))
+
+
+def test_a_path_that_leaves_the_workspace_says_where_in_the_file(tmp_path):
+    far = GCODE.replace("G21", "G20").replace("G1 X60 Y40", "G1 X60 Y200")  # inch: 5 m away
+    p = tmp_path / "far.nc"
+    p.write_text(far)
+    tf = load_toolpath_task(p, _options(part_frame_mm_deg=(1250, -20, 100, 0, 0, 0)))
+    with pytest.raises(PlanningError) as exc:
+        plan_task(tf.task, options=PlanOptions(dalpha_step_deg=5.0))
+    msg = str(exc.value)
+    line = far.splitlines().index("G1 X60 Y200") + 1
+    assert f"(operation 'RECT FINISH', on the move to point 3 of 5, line {line}, at (60, " in msg, msg
+    assert ") inch)" in msg
+
+
+def test_the_command_line_plans_a_toolpath_with_a_process_file(rect, tmp_path):
+    proc = tmp_path / "rect.process.json"
+    proc.write_text(json.dumps({"schema": "stiffmill.process/1", "depth_of_cut_mm": 1, "teeth": 4,
+                                "tool_diameter_mm": 8, "part_frame": {"xyz_mm": FRAME[:3], "abc_deg": FRAME[3:]}}))
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "stiffmill.plugin.cli", "plan", str(rect), "--process", str(proc),
+                        "--teeth", "3", "--dalpha-step-deg", "2", "--out", str(out)], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads((out / "plan.json").read_text())
+    assert doc["task"]["k_unit"] == "mm of path length" and doc["task"]["process"]["teeth"] == 3  # the flag wins
+    assert doc["task"]["toolpath"]["operations"] == ["RECT FINISH", "SECOND PASS"]
+    assert doc["task"]["toolpath"]["part_frame_mm_deg"] == pytest.approx(list(FRAME))
+    assert len(doc["summary"]["links"]) == 1
+    src = (out / "rect.src").read_text()
+    assert src.count("; retract") == 1 and src.count("; link") == 1  # the rapid between the passes
+    assert "links between cuts" in r.stdout
+    r = subprocess.run([sys.executable, "-m", "stiffmill.plugin.cli", "plan", str(rect), "--out", str(tmp_path / "o2")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and not (tmp_path / "o2").exists()
+    assert r.stderr.startswith("stiffmill: error: --depth-mm, --teeth, --tool-diameter-mm: rect.nc does not state them")
