@@ -29,7 +29,7 @@ from .resource_files import bundled_robots, load_resource
 from .task_files import LoadedTask
 from .units import deg_to_rad, m_to_mm, mm_to_m
 
-__all__ = ["ToolpathOptions", "task_from_toolpath", "load_toolpath_task", "part_frame"]
+__all__ = ["ToolpathOptions", "task_from_toolpath", "load_toolpath_task", "part_frame", "cut_feed"]
 
 
 @dataclass(frozen=True)
@@ -68,7 +68,7 @@ def part_frame(xyz_abc) -> np.ndarray:
     return t
 
 
-def _cut_feed(tp: Toolpath) -> float:
+def cut_feed(tp: Toolpath) -> float:
     """The programmed feed over most of the cut length (m/s): the length-weighted median."""
     f = np.concatenate([s.feed_m_s[1:] for s in tp.segments])
     w = np.concatenate([np.linalg.norm(np.diff(s.points_m, axis=0), axis=1) for s in tp.segments])
@@ -120,7 +120,7 @@ def task_from_toolpath(tp: Toolpath, options: ToolpathOptions = ToolpathOptions(
     else:
         raise InputError("--spindle-rpm", InputError.NO_VALUE, f"{tp.source} states no spindle speed (SPINDL, S word)")
     directions = {s.spindle_direction for s in tp.segments if s.spindle_direction is not None}
-    feed = _cut_feed(tp)
+    feed = cut_feed(tp)
     notes.append(f"{tp.source}: one process for the whole program: feed {m_to_mm(feed):g} mm/s (the programmed "
                  f"feed over most of the cut length), depth {o.depth_of_cut_mm:g} mm, "
                  + (f"width {o.width_of_cut_mm:g} mm" if o.width_of_cut_mm is not None else "full slot")

@@ -263,6 +263,12 @@ def export_aml(task: MillingTask, configuration: int | None, out_dir: str | Path
     from stiffmill.adapters.stl import write_stl
     from stiffmill.adapters.urdf import kinematics_to_urdf
 
+    from stiffmill.core.errors import InputError
+    from stiffmill.core.product import ProductModel
+
+    if not isinstance(task.product, ProductModel):
+        raise InputError("export", task.name, "writes edge tasks; a toolpath task is its toolpath file with a project "
+                                              "that references it (see examples/toolpath/make_project.py)")
     rob = task.resource.robot
     urdf_name = f"{name}_robot.urdf"
     files: dict[str, str | bytes] = {urdf_name: kinematics_to_urdf(rob.kinematics, rob.name)}

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from stiffmill.core.product import ProductModel
+
 from .caex import CaexDocument, parse_caex
 from .errors import AmlError
 from .ppr import import_aml, milling_tasks
@@ -57,7 +59,10 @@ def inspect_aml(path: str | Path) -> str:
         try:
             imp = import_aml(path)
             t = imp.task
-            out.append(f"milling task: {t.name}: {t.product.n} edges, {t.process.material.name}, "
+            path = (f"{t.product.n} edges" if isinstance(t.product, ProductModel) else
+                    f"toolpath {t.product.toolpath.source}: {t.product.toolpath.points} points in {t.product.n} cutting "
+                    f"segments, {len(t.product.toolpath.operations)} operations")
+            out.append(f"milling task: {t.name}: {path}, {t.process.material.name}, "
                        f"F {t.process.force_magnitude_n:.1f} N, robot {t.resource.robot.name}, tool {t.resource.tool.name}, "
                        f"configuration {imp.configuration}")
             shown = {str(w) for w in doc.warnings}

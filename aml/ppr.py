@@ -25,6 +25,10 @@ stiffmill reads (and :mod:`stiffmill.aml.export` writes) this shape, CAEX 2.15 o
   with the role ``Tool`` (or any child with ``FlangeToTCP``): ``FlangeToTCP``, ``Mass``, ``CenterOfMass``.
 * **Links**: PPRConnector ExternalInterfaces joined by InternalLinks relate product - process - resource.
 
+Instead of milling edges the Product may reference a CAM toolpath (APT CL, G-code, CSV; with ``Frame``
+placing it), and instead of its robot data the Resource may name a robot shipped with stiffmill
+(``BundledRobot``, ``Tool``): see :mod:`stiffmill.aml.toolpath_project`.
+
 Frames (``BaseFrame``, ``FlangeToTCP``, the mass table's frames) are x, y, z and rx, ry, rz with
 R = Rz(rz) Ry(ry) Rx(rx) (URDF roll-pitch-yaw). Every refURI is resolved relative to the AML file and may not
 leave its folder. Problems are collected and raised together, naming file, line and element path; an error
@@ -131,7 +135,7 @@ def ppr_links(doc: CaexDocument) -> dict[int, set[int]]:
 
 
 def _has_milling_process(doc: CaexDocument, e: Element) -> bool:
-    return doc.has_role(e, "Process") and (e.attr("SpindleSpeed") is not None or
+    return doc.has_role(e, "Process") and (e.attr("SpindleSpeed") is not None or e.attr("DepthOfCut") is not None or
                                           any(_is_data_ref(doc, i, (".xml",), ("xml",)) for i in e.interfaces))
 
 
@@ -430,7 +434,9 @@ def _material_with(r: _Reader, cc, e: Element, mat_name: str | None, given: dict
         return None
 
 
-def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict):
+def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict, stated: dict | None = None):
+    """The process of ``e``; ``stated``: what a toolpath states (field -> (SI value, Source)): its feed is
+    the feed, the rest is taken where the process does not give it (:mod:`.toolpath_project`)."""
     r.check_attrs(e, PROCESS_KNOWN, "milling process")
     values, constraints, sources = {}, {}, {}
     xml = r.data_ref(e, (".xml",), ("xml",), "process description", required=False)
@@ -458,15 +464,31 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict):
                 f"contradicts {said} in the process description {xml}; give the value once, or the same in both"))
         values[fld] = v
         sources[fld] = r.source(e.attr(name))
+    stated = dict(stated or {})
+    direction = stated.pop("spindle_direction", None)
+    for fld, (v, src) in stated.items():
+        said = f"{src.name} = {src.shown} at {Path(src.file).name}:{src.line}"
+        if fld in values and fld != "feed_rate_m_s":  # the process's value wins
+            if sources.get(fld) is not None and not np.isclose(values[fld], v, rtol=1e-9, atol=0):
+                r.warnings.append(sources[fld].problem(f"used instead of the toolpath's {said}"))
+            continue
+        if fld in values and sources.get(fld) is not None:  # the feed is the toolpath's
+            r.warnings.append(sources[fld].problem(f"not read: the feed is the toolpath's ({said}, the programmed "
+                                                   "feed over most of the cut length)"))
+        values[fld], sources[fld] = v, src
     for name, fld in (("MillingMode", "milling_mode"), ("SpindleDirection", "spindle_direction")):
         if e.attr(name) is not None:
             sources[fld] = r.source(e.attr(name))
+    if direction is not None and e.attr("SpindleDirection") is None:
+        sources["spindle_direction"] = direction[1]
     for fld in ("spindle_speed_rpm", "feed_rate_m_s", "depth_of_cut_m", "teeth", "tool_diameter_m"):
         if fld not in values and not unreadable:
             name = next(k for k, (f, _) in PROCESS_ATTRS.items() if f == fld)
             near = did_you_mean(name, [a.name for a in e.attrs if a.name not in PROCESS_KNOWN])
             hint = next((f"; is {a.name!r} at line {a.line} a misspelling of it?" for a in e.attrs if a.name == near), "")
-            r.fail(e, f"attribute {name!r} is missing (and no process description gives it){hint}")
+            givers = "neither a process description nor the toolpath gives it" if stated else \
+                "no process description gives it"
+            r.fail(e, f"attribute {name!r} is missing (and {givers}){hint}")
     constraints = _constraints_from_attrs(r, e, constraints)
     mat_name = r.text(e, "Material", required=False) or mat_from_product
     if mat_name is None:
@@ -475,7 +497,12 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict):
     teeth_engaged = r.text(e, "TeethEngaged", required=False, default="paper")
     force_model = r.text(e, "ForceModel", required=False, default="mechanistic")
     values["milling_mode"] = r.text(e, "MillingMode", required=False, default="down")
-    values["spindle_direction"] = r.text(e, "SpindleDirection", required=False, default="cw")
+    values["spindle_direction"] = r.text(e, "SpindleDirection", required=False,
+                                         default=direction[0] if direction else "cw")
+    if direction is not None and values["spindle_direction"] != direction[0]:
+        r.warnings.append(sources["spindle_direction"].problem(
+            f"used instead of the toolpath's {direction[1].name} {direction[0]} at "
+            f"{Path(direction[1].file).name}:{direction[1].line}"))
     given: dict = {}
     cc = r.attr(e, "CuttingCoefficients", required=False)
     if cc is not None:  # the work material's coefficients; any left out come from the table entry of Material
@@ -514,9 +541,15 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict):
 
 def _resource(r: _Reader, e: Element, files: dict):
     doc = r.doc
+    bundled = next((x for x in e.walk() if x.attr("BundledRobot") is not None), None)
+    if bundled is not None:  # a robot shipped with stiffmill, by name
+        from .toolpath_project import bundled_resource
+
+        return bundled_resource(r, bundled, e)
     robot_el = next((x for x in e.walk() if _is_robot(doc, x)), None)
     if robot_el is None:
-        r.fail(e, "has no robot: an element with a URDF ExternalDataReference (.urdf)")
+        r.fail(e, "has no robot: an element with a URDF ExternalDataReference (.urdf), or the attribute "
+                  "BundledRobot naming a robot shipped with stiffmill")
         return None, None
     r.check_attrs(robot_el, ROBOT_ATTRS, "robot")
     urdf_path = r.data_ref(robot_el, (".urdf",), ("urdf",), "kinematics (URDF)")
@@ -573,23 +606,8 @@ def _resource(r: _Reader, e: Element, files: dict):
             hi.append(r.number(axis, "S_max", "none"))
         if len(rows) == 6 and all(None not in row for row in rows) and None not in lo + hi and unit and dunit:
             comp = r.core(ca, lambda: JointCompliance(np.array(rows), np.array(lo), np.array(hi), unit, dunit))
-    tool_el = next((x for x in robot_el.walk() if x is not robot_el and (doc.has_role(x, "Tool") or x.attr("FlangeToTCP"))), None)
-    tool = None
-    if tool_el is None:
-        r.fail(robot_el, "has no tool: a child element with the role Tool and a FlangeToTCP frame")
-    else:
-        r.check_attrs(tool_el, TOOL_ATTRS, "tool")
-        t = r.frame(tool_el, "FlangeToTCP")
-        mass = r.number(tool_el, "Mass", "mass")
-        com = r.vector(tool_el, "CenterOfMass", "length")
-        if t is not None and mass is not None and com is not None:
-            where = {"flange_to_tcp": r.source(tool_el.attr("FlangeToTCP")), "mass_kg": r.source(tool_el.attr("Mass")),
-                     "com_m": r.source(tool_el.attr("CenterOfMass"))}
-            tool = r.core(tool_el, lambda: Tool(tool_el.name, t, mass, np.array(com)), where)
-    base = r.frame(robot_el, "BaseFrame", required=False) if robot_el.attr("BaseFrame") else np.eye(4)
-    cfg = r.number(robot_el, "Configuration", "none", required=False, default=2.0)
-    if cfg is not None and (cfg != int(cfg) or not 0 <= cfg <= 7):
-        r.fail(robot_el.attr("Configuration"), f"= {cfg:g} is not a KUKA Status 0..7")
+    tool = _tool(r, robot_el)
+    base, cfg = _placement(r, robot_el)
     counterbalance = None
     cb = r.attr(robot_el, "Counterbalance", required=False)
     if cb is not None:  # points (any names, e.g. P1, P2, ...), each with the A2 angle and the torque there
@@ -606,7 +624,35 @@ def _resource(r: _Reader, e: Element, files: dict):
     robot = r.core(robot_el, lambda: Robot(robot_el.name, kin, opw, masses))
     if robot is None:
         return None, None
-    return r.core(robot_el, lambda: Resource(robot, tool, comp, base, counterbalance=counterbalance)), int(cfg)
+    return r.core(robot_el, lambda: Resource(robot, tool, comp, base, counterbalance=counterbalance)), cfg
+
+
+def _tool(r: _Reader, robot_el: Element) -> Tool | None:
+    """The robot's tool: its child element with the role Tool (or a FlangeToTCP frame)."""
+    doc = r.doc
+    tool_el = next((x for x in robot_el.walk() if x is not robot_el and (doc.has_role(x, "Tool") or x.attr("FlangeToTCP"))), None)
+    if tool_el is None:
+        r.fail(robot_el, "has no tool: a child element with the role Tool and a FlangeToTCP frame")
+        return None
+    r.check_attrs(tool_el, TOOL_ATTRS, "tool")
+    t = r.frame(tool_el, "FlangeToTCP")
+    mass = r.number(tool_el, "Mass", "mass")
+    com = r.vector(tool_el, "CenterOfMass", "length")
+    if t is None or mass is None or com is None:
+        return None
+    where = {"flange_to_tcp": r.source(tool_el.attr("FlangeToTCP")), "mass_kg": r.source(tool_el.attr("Mass")),
+             "com_m": r.source(tool_el.attr("CenterOfMass"))}
+    return r.core(tool_el, lambda: Tool(tool_el.name, t, mass, np.array(com)), where)
+
+
+def _placement(r: _Reader, robot_el: Element):
+    """(BaseFrame (4, 4) or None, Configuration (KUKA Status) or None) of a robot: identity and 2 by default."""
+    base = r.frame(robot_el, "BaseFrame", required=False) if robot_el.attr("BaseFrame") else np.eye(4)
+    cfg = r.number(robot_el, "Configuration", "none", required=False, default=2.0)
+    if cfg is not None and (cfg != int(cfg) or not 0 <= cfg <= 7):
+        r.fail(robot_el.attr("Configuration"), f"= {cfg:g} is not a KUKA Status 0..7")
+        cfg = None
+    return base, None if cfg is None else int(cfg)
 
 
 def _kinematics(path: Path, flange: str):
@@ -643,8 +689,14 @@ def import_aml(path: str | Path, data: bytes | None = None) -> LoadedTask:
     if r.problems:
         raise AmlError(r.problems)
     files: dict = {}
-    product, mat = _product(r, product_el, files)
-    process = _process(r, process_el, mat, files) if not r.problems else None
+    stated = None
+    from .toolpath_project import toolpath_product, toolpath_refs
+
+    if toolpath_refs(doc, product_el):  # a CAM toolpath instead of milling edges
+        product, mat, stated = toolpath_product(r, product_el, files)
+    else:
+        product, mat = _product(r, product_el, files)
+    process = _process(r, process_el, mat, files, stated) if not r.problems else None
     resource, cfg = _resource(r, resource_el, files)
     if r.problems or None in (product, process, resource):
         raise AmlError(r.problems or [Problem(doc.file, None, "", "the task could not be built")])

@@ -85,7 +85,8 @@ def plan_request(payload: bytes, encoding: str, options: dict, progress=None, wo
     states = grid_states(task, opts.k_step, opts.dalpha_step_deg)
     if states > max_states:
         shown = f"{states:,}" if states < 2 ** 63 else "more than 10^15"
-        raise ServiceError("BAD_REQUEST", f"the grid of k_step = {opts.k_step:g}, dalpha_step_deg = "
+        k_step = task.product.default_k_step if opts.k_step is None else opts.k_step
+        raise ServiceError("BAD_REQUEST", f"the grid of k_step = {k_step:g}, dalpha_step_deg = "
                                           f"{opts.dalpha_step_deg:g} has {shown} states, over this service's limit "
                                           f"of {max_states:,}; use coarser steps",
                            {"field": "options", "states": min(states, 2 ** 63), "max_states": max_states})
