@@ -38,6 +38,15 @@ def e6pos_text(t_mm: np.ndarray, status: int, turn: int) -> str:
     return frame_text(t_mm)[:-1] + f",S {status},T {turn},E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}}"
 
 
+def e6pos_texts(t_mm: np.ndarray, status: int, turn) -> list[str]:
+    """:func:`e6pos_text` of many (N, 4, 4) transforms at once (the angles in one vectorised pass)."""
+    t = np.asarray(t_mm, dtype=float)
+    abc = rad_to_deg(euler_zyx_from_matrix(t[:, :3, :3]))
+    rows = np.concatenate([t[:, :3, 3], abc], axis=1).tolist()
+    return [f"{{X {x:.4f},Y {y:.4f},Z {z:.4f},A {a:.4f},B {b:.4f},C {c:.4f},S {status},T {int(tn)},"
+            "E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}" for (x, y, z, a, b, c), tn in zip(rows, np.asarray(turn).tolist())]
+
+
 def parse_e6pos(text: str) -> dict:
     """Fields of a FRAME/E6POS aggregate as numbers (for checking a program)."""
     return {k: float(v) for k, v in re.findall(r"([A-Z][A-Z0-9]*) (-?[0-9.]+(?:[eE][-+]?\d+)?)", text)}
@@ -126,13 +135,13 @@ def krl_program(plan: Plan, name: str = "stiffmill", approach_mm: float = 50.0, 
            f"DECL FRAME SM_TOOL={frame_text(_mm(task.resource.tool.flange_to_tcp))}",
            f"DECL E6POS XSM_APPROACH={e6pos_text(above(0), status, int(turn[0]))}",
            f"DECL E6POS XSM_RETRACT={e6pos_text(above(k.size - 1), status, int(turn[-1]))}"]
+    texts = e6pos_texts(frames, status, turn)
     if not inline:
-        for i in range(k.size):
-            dat.append(f"DECL E6POS XP{i + 1}={e6pos_text(frames[i], status, int(turn[i]))}")
+        dat += [f"DECL E6POS XP{i + 1}={text}" for i, text in enumerate(texts)]
     dat.append("ENDDAT")
 
     def pos(i: int) -> str:
-        return e6pos_text(frames[i], status, int(turn[i])) if inline else f"XP{i + 1}"
+        return texts[i] if inline else f"XP{i + 1}"
 
     src = ["&ACCESS RVP", "&REL 1", f"DEF {prog}( )", *head,
            "  $BASE = SM_BASE", "  $TOOL = SM_TOOL", "  $ADVANCE = 3",

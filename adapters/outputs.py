@@ -7,7 +7,6 @@ first into a temporary folder next to the target and only when all are complete 
 """
 from __future__ import annotations
 
-import csv
 import io
 import os
 import re
@@ -39,19 +38,15 @@ def program_name(task_path: str | Path) -> str:
 
 
 def joints_csv(plan: Plan) -> str:
-    """One row per path sample: k, delta-alpha, A1..A6 (deg), state cost and deviation (mm)."""
+    """One row per path sample: k, delta-alpha, A1..A6 (deg), state cost and deviation (mm); empty cells
+    where a value is not defined (an unreachable sample)."""
     p = plan.path
-    out = io.StringIO()
-    w = csv.writer(out, lineterminator="\n")
-    w.writerow(["k", "dalpha_deg", "A1_deg", "A2_deg", "A3_deg", "A4_deg", "A5_deg", "A6_deg", "cost_mm",
-                "dx_mm", "dy_mm", "dz_mm"])
-
-    def f(x):
-        return "" if not np.isfinite(x) else f"{x:.6f}"
-
-    for k, a, q, c, d in zip(p.k, rad_to_deg(p.dalpha), rad_to_deg(p.q), p.cost_mm, m_to_mm(p.deviation_m)):
-        w.writerow([f"{k:.6g}", f(a), *(f(x) for x in q), f(c), *(f(x) for x in d)])
-    return out.getvalue()
+    head = "k,dalpha_deg,A1_deg,A2_deg,A3_deg,A4_deg,A5_deg,A6_deg,cost_mm,dx_mm,dy_mm,dz_mm\n"
+    table = np.column_stack([rad_to_deg(p.dalpha), rad_to_deg(p.q), p.cost_mm, m_to_mm(p.deviation_m)])
+    buf = io.StringIO()
+    np.savetxt(buf, table, fmt="%.6f", delimiter=",")
+    rows = buf.getvalue().replace("nan", "").splitlines()
+    return head + "".join(f"{k:.6g},{row}\n" for k, row in zip(p.k.tolist(), rows))
 
 
 def costmap_npz(plan: Plan) -> bytes:

@@ -46,16 +46,27 @@ def _figures(path: EvaluatedPath) -> dict:
                               for name in PART_NAMES if name != "total"}}
 
 
+def _rows(a: np.ndarray, digits: int = 9) -> list:
+    """An array as nested lists of numbers rounded to ``digits``, None where not finite (vectorised)."""
+    a = np.round(np.asarray(a, dtype=float), digits)
+    bad = ~np.isfinite(a)
+    if not bad.any():
+        return a.tolist()
+    b = a.astype(object)
+    b[bad] = None
+    return b.tolist()
+
+
 def _vectors(a: np.ndarray | None) -> list:
-    return [] if a is None else [[_num(x) for x in row] for row in np.round(m_to_mm(a), 9)]
+    return [] if a is None else _rows(m_to_mm(a))
 
 
 def _path_arrays(path: EvaluatedPath) -> dict:
-    return {"rmp_path": [[_num(k), _num(a)] for k, a in zip(path.k, rad_to_deg(path.dalpha))],
+    return {"rmp_path": _rows(np.stack([path.k, rad_to_deg(path.dalpha)], axis=1), 12),
             "tcp_deviation_mm": _vectors(path.deviation_m),
             "tcp_deviation_product_mm": _vectors(path.deviation_product_m),
-            "process_part_mm": [_num(x) for x in np.round(path.measure_mm("process"), 9)],
-            "state_cost_mm": [_num(x) for x in np.round(path.cost_mm, 9)]}
+            "process_part_mm": _rows(path.measure_mm("process")),
+            "state_cost_mm": _rows(path.cost_mm)}
 
 
 def _baselines(plan: Plan) -> dict:
@@ -69,6 +80,8 @@ def _baselines(plan: Plan) -> dict:
         entry["improvement_pct"] = {k: _num(v) for k, v in plan.improvement_over(name).items()}
         if name == "constant_heading":
             entry["heading_deg"] = _num(plan.constant_heading_deg)
+            if plan.constant_headings_deg:  # a toolpath: the heading of each operation
+                entry["headings_deg"] = {o: _num(h) for o, h in plan.constant_headings_deg.items()}
         out[name] = entry
     return out
 
@@ -137,7 +150,7 @@ def plan_to_dict(plan: Plan, timings: dict | None = None, warnings: list[str] | 
                         "teeth": c.teeth, "force_model": task.process.force_model},
         },
         **_path_arrays(path),  # rmp_path, tcp_deviation_mm, tcp_deviation_product_mm, process_part_mm, state_cost_mm
-        "joint_path_deg": [[_num(x) for x in row] for row in np.round(q_deg, 9)],
+        "joint_path_deg": _rows(q_deg),
         "configuration": {"status": status, "turn": turn},
         "flange_to_tcp": _mm_frames(task.resource.tool.flange_to_tcp),
         "tcp_frames": _mm_frames(path.tcp_frames),

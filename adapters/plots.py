@@ -78,7 +78,8 @@ def costmap_png(plan: Plan) -> bytes:
     ch = plan.baselines.get("constant_heading")
     if ch is not None:
         paths.append((ch, dict(color="orange", ls="-.", lw=1.2),
-                      f"best constant heading ({plan.constant_heading_deg:.0f} deg)"))
+                      f"best constant heading ({plan.constant_heading_deg:.0f} deg)" if not plan.constant_headings_deg
+                      else "best heading per operation"))
     paths.append((plan.path, dict(color="red", lw=1.6), f"planned ({plan.options.planner}, {plan.options.objective})"))
     for path, style, label in paths:
         ax.plot(*_wrap_breaks(path.k, rad_to_deg(path.dalpha)), label=label, **style)

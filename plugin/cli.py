@@ -176,7 +176,8 @@ def format_plan_summary(plan) -> str:
         if ref is None:
             continue
         if key == "constant_heading":
-            label = f"constant heading {plan.constant_heading_deg:.0f} deg"
+            label = (f"constant heading {plan.constant_heading_deg:.0f} deg" if not plan.constant_headings_deg else
+                     f"a heading per operation ({len(plan.constant_headings_deg)})")
         imp = plan.improvement_over(key)
         own = "" if o.objective in ("mean", "max", "mechanical-work") else f", {o.objective} {imp['objective']:+.1f} %"
         lines.append(_figures_line(label, ref) + f"   -> plan: max {imp['max_deviation']:+.1f} %, "
@@ -253,13 +254,18 @@ REQUEST_EXIT = """exit codes:
      is sent), the service answered BAD_REQUEST, or a bad option or output folder
   3  service error: the service answered UNREACHABLE, TIMEOUT, CANCELLED, BUSY or INTERNAL, or no service
      answered (none running, or it vanished and no other took the request)
+
+examples:
+  stiffmill request examples/square/square.aml --out out/square
+  stiffmill request part.nc --part-frame 1250,-20,100,0,0,0 --depth-mm 1 --teeth 4 --out out/part
+  stiffmill request part.cl --process part.process.json --dalpha-step-deg 2 --out out/part
 """
 
 
 def cmd_request(args) -> int:
     from stiffmill.adapters.outputs import program_name, write_outputs
-    from stiffmill.plugin.client import PlannerClient
-    from stiffmill.plugin.projects import pack_project
+    from stiffmill.plugin.client import PlannerClient, pack_request
+    from stiffmill.plugin.projects import project_kind
     from stiffmill.plugin.protocol import ServiceError
     from stiffmill.plugin.zconfig import DEFAULT_ENDPOINT, zenoh_config
 
@@ -270,7 +276,7 @@ def cmd_request(args) -> int:
         options["objective"] = args.objective
     if args.compliance_units:
         options["compliance_units"] = args.compliance_units
-    for name in ("k_step", "dalpha_step_deg"):
+    for name in ("k_step", "dalpha_step_deg", "configuration"):
         if getattr(args, name) is not None:
             options[name] = getattr(args, name)
     show = sys.stderr.isatty()
@@ -279,8 +285,14 @@ def cmd_request(args) -> int:
         if show:
             print(f"  {msg['stage']:<12s} {msg['fraction'] * 100:3.0f} %  (worker {msg['worker']})", file=sys.stderr, flush=True)
 
-    # read the project before any Zenoh session: a broken one fails here as `stiffmill plan` does (exit 2)
-    payload, encoding = pack_project(args.task)
+    # read the project before any Zenoh session: a broken one fails here as `stiffmill plan` does (exit 2); a
+    # toolpath is checked with its options, which go as options.process (toolpath options for other projects
+    # are ignored, as by `stiffmill plan`)
+    warnings: list[str] = []
+    toolpath = _toolpath_options(args, warnings) if project_kind(args.task) == "toolpath" else None
+    for w in warnings:  # the process file's: not sent
+        print(f"stiffmill: warning: {w}", file=sys.stderr)
+    payload, encoding, options = pack_request(args.task, options, toolpath)
     try:
         client = PlannerClient(cfg)
     except Exception as exc:  # zenoh's own error: no router or service at the endpoint
@@ -332,6 +344,29 @@ def _units_option(sp):
                          + " (default: the resource's, N.mm/deg for the bundled robot)")
 
 
+def _configuration_option(sp):
+    sp.add_argument("--configuration", type=int, choices=range(8), metavar="0..7",
+                    help="KUKA Status of the IK branch (default: the task's)")
+
+
+def _toolpath_group(sp, robots: str = "bundled robot or robot folder"):
+    """The options of what a CAM toolpath does not state (read by :func:`_toolpath_options`)."""
+    tp = sp.add_argument_group("toolpath tasks", "what a CAM toolpath does not state")
+    tp.add_argument("--process", metavar="FILE.json",
+                    help="a stiffmill.process/1 file with the values below (the options given here override it)")
+    tp.add_argument("--robot", help=f"{robots} (default kuka_kr270_r2700_ultra)")
+    tp.add_argument("--part-frame", metavar="X,Y,Z,A,B,C",
+                    help="the toolpath's origin in the robot's world: mm and deg (KUKA A, B, C)")
+    tp.add_argument("--depth-mm", type=float, help="depth of cut a_p (mm)")
+    tp.add_argument("--width-mm", type=float, help="width of cut a_e (mm; default: a full slot)")
+    tp.add_argument("--teeth", type=int, help="teeth of the cutter")
+    tp.add_argument("--material", help="work material of the table (default S235JR)")
+    tp.add_argument("--spindle-rpm", type=float, help="spindle speed (default: the toolpath's)")
+    tp.add_argument("--tool-diameter-mm", type=float, help="cutter diameter (default: the toolpath's)")
+    tp.add_argument("--units", choices=["mm", "inch"], help="length unit of a toolpath that does not state it")
+    tp.add_argument("--rapid-mm-s", type=float, help="speed of the linking moves between cuts (default 250)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from stiffmill.plugin.worker import DEFAULT_MAX_STATES
 
@@ -344,22 +379,8 @@ def build_parser() -> argparse.ArgumentParser:
                                      "(APT CL .cl/.apt/.cls, G-code .nc/.ngc/.gcode/.tap, points .csv) or a "
                                      "stiffmill task (.json)")
         _units_option(sp)
-        sp.add_argument("--configuration", type=int, choices=range(8), metavar="0..7",
-                        help="KUKA Status of the IK branch (default: the task's)")
-        tp = sp.add_argument_group("toolpath tasks", "what a CAM toolpath does not state")
-        tp.add_argument("--process", metavar="FILE.json",
-                        help="a stiffmill.process/1 file with the values below (the options given here override it)")
-        tp.add_argument("--robot", help="bundled robot or robot folder (default kuka_kr270_r2700_ultra)")
-        tp.add_argument("--part-frame", metavar="X,Y,Z,A,B,C",
-                        help="the toolpath's origin in the robot's world: mm and deg (KUKA A, B, C)")
-        tp.add_argument("--depth-mm", type=float, help="depth of cut a_p (mm)")
-        tp.add_argument("--width-mm", type=float, help="width of cut a_e (mm; default: a full slot)")
-        tp.add_argument("--teeth", type=int, help="teeth of the cutter")
-        tp.add_argument("--material", help="work material of the table (default S235JR)")
-        tp.add_argument("--spindle-rpm", type=float, help="spindle speed (default: the toolpath's)")
-        tp.add_argument("--tool-diameter-mm", type=float, help="cutter diameter (default: the toolpath's)")
-        tp.add_argument("--units", choices=["mm", "inch"], help="length unit of a toolpath that does not state it")
-        tp.add_argument("--rapid-mm-s", type=float, help="speed of the linking moves between cuts (default 250)")
+        _configuration_option(sp)
+        _toolpath_group(sp)
 
     d = sub.add_parser("demo", help="evaluate and summarise the state-cost map of a task")
     common(d)
@@ -386,7 +407,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     rq = sub.add_parser("request", help="ask the planner service for a plan and write the same outputs as plan",
                         epilog=REQUEST_EXIT, formatter_class=argparse.RawDescriptionHelpFormatter)
-    rq.add_argument("task", help="an AML project (sent zipped with its files), a .zip/.amlx or a JSON task")
+    rq.add_argument("task", help="an AML project (sent zipped with its files), a .zip/.amlx, a JSON task, or a CAM "
+                                 "toolpath (APT CL .cl/.apt/.cls, G-code .nc/.ngc/.gcode/.tap, points .csv; sent "
+                                 "as text with the toolpath options below)")
     rq.add_argument("--connect", action="append", help="service endpoint (default tcp/127.0.0.1:7447)")
     rq.add_argument("--config")
     rq.add_argument("--out", required=True)
@@ -394,10 +417,13 @@ def build_parser() -> argparse.ArgumentParser:
     _objective_option(rq)
     rq.add_argument("--seed", type=int, default=1)
     rq.add_argument("--time-limit", type=float, default=10.0)
-    rq.add_argument("--k-step", type=float, default=None, help="grid step in k (default: the service's, 1)")
+    rq.add_argument("--k-step", type=float, default=None,
+                    help="grid step in k (default: the service's, 1 on edge tasks, 2 mm of cut on toolpaths)")
     rq.add_argument("--dalpha-step-deg", type=float, default=None,
                     help="grid step in delta-alpha (default: the service's, 1 deg)")
     _units_option(rq)
+    _configuration_option(rq)
+    _toolpath_group(rq, "a robot bundled with the service")
     rq.add_argument("--timeout", type=float, default=120.0, help="seconds to wait for the plan (default 120)")
     rq.set_defaults(func=cmd_request)
 

@@ -85,28 +85,45 @@ class EvaluatedPath:
         return self.figure(kind, "mean")
 
 
-def unwrap_joints(space: RmpSpace, q: np.ndarray) -> tuple[np.ndarray, list[str]]:
+def unwrap_joints(space: RmpSpace, q: np.ndarray, k: np.ndarray | None = None) -> tuple[np.ndarray, list[str]]:
     """Make A1, A4, A6 continuous along a path (N, 6) and shift them by whole turns into the limits.
 
-    Returns the joint path and the problems left (a joint that would wind beyond its range).
+    With the samples' ``k``, each stretch between two links of a toolpath is shifted on its own (during a
+    link the joints may turn either way). Returns the joint path and the problems left (a joint that would
+    wind beyond its range, named with where that stretch starts).
     """
     kin = space.task.resource.robot.kinematics
+    prod = space.task.product
     q = np.array(q, dtype=float)
     problems: list[str] = []
     ok = np.all(np.isfinite(q), axis=1)
     if not ok.any():
         return q, problems
-    for j in np.flatnonzero(TURNABLE_JOINTS):
-        col = np.unwrap(q[ok, j])
-        lo, hi = col.min(), col.max()
-        turns = [n for n in range(-3, 4) if lo + 2 * np.pi * n >= kin.lower[j] and hi + 2 * np.pi * n <= kin.upper[j]]
-        if turns:
-            n = min(turns, key=lambda t: abs((lo + hi) / 2 + 2 * np.pi * t))
-            col = col + 2 * np.pi * n
-        else:
-            problems.append(f"A{j + 1} would have to turn {np.degrees(hi - lo):.0f} deg along the path, "
-                            f"more than its range {np.degrees(kin.lower[j]):.0f}..{np.degrees(kin.upper[j]):.0f} deg allows")
-        q[ok, j] = col
+    cuts = np.zeros(0, dtype=np.int64)
+    if k is not None and len(k) > 1:
+        k = np.asarray(k, dtype=float)
+        cuts = np.flatnonzero(prod.is_link(0.5 * (k[:-1] + k[1:])) & (np.diff(k) > 0)) + 1
+    bounds = np.concatenate([[0], cuts, [len(q)]])
+    last: dict = {}  # joint -> its value at the end of the previous stretch
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        idx = np.arange(a, b)[ok[a:b]]
+        if idx.size == 0:
+            continue
+        for j in np.flatnonzero(TURNABLE_JOINTS):
+            col = np.unwrap(q[idx, j])
+            lo, hi = col.min(), col.max()
+            turns = [n for n in range(-3, 4) if lo + 2 * np.pi * n >= kin.lower[j] and hi + 2 * np.pi * n <= kin.upper[j]]
+            if turns:  # the first stretch centred in the range, the next ones nearest to where the last ended
+                ref = last.get(j)
+                n = min(turns, key=lambda t: abs((lo + hi) / 2 + 2 * np.pi * t) if ref is None
+                        else abs(col[0] + 2 * np.pi * t - ref))
+                col = col + 2 * np.pi * n
+            else:
+                where = "" if k is None or cuts.size == 0 else f" from {prod.where(float(k[idx[0]]))}"
+                problems.append(f"A{j + 1} would have to turn {np.degrees(hi - lo):.0f} deg along the path{where}, "
+                                f"more than its range {np.degrees(kin.lower[j]):.0f}..{np.degrees(kin.upper[j]):.0f} deg allows")
+            q[idx, j] = col
+            last[j] = col[-1]
     return q, problems
 
 
@@ -153,7 +170,7 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
         for kk in np.unique(k[still]):
             idx = np.flatnonzero(k == kk)
             stops.append((float(kk), float(np.degrees(da[idx[0]])), float(np.degrees(da[idx[-1]]))))
-    q, wind = unwrap_joints(space, s.q)
+    q, wind = unwrap_joints(space, s.q, k)
     violations += wind
     both = np.isfinite(q[:-1]).all(axis=1) & np.isfinite(q[1:]).all(axis=1)
     links: list[tuple] = []
@@ -173,7 +190,7 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
             violations.append(f"joint speed too high between k {a:g} and {k[i1 + 1]:g}: A{j + 1} needs "
                               f"{np.degrees(need[i0:i1 + 1, j].max()):.0f} deg/s, allowed {np.degrees(v[j]):.0f} deg/s")
         for i in np.flatnonzero(link & both).tolist():
-            need = float(np.max(np.abs(joint_difference(q[i], q[i + 1])) / v))
+            need = float(np.max(np.abs(q[i + 1] - q[i]) / v))  # the joint path as unwrapped, whole turns and all
             links.append((float(k[i + 1]), float(dt[i]), max(need, float(dt[i])),
                           float(abs(np.degrees(np.angle(np.exp(1j * (da[i + 1] - da[i]))))))))
     reach = np.isfinite(q).all(axis=1)

@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
+from ..path_product import PathProduct
+from ..product import ProductModel
 from ..task import MillingTask
 from .dp import plan_dp, transition_shifts
 from .grid import RmpGrid, evaluate_grid
@@ -111,6 +113,7 @@ class Plan:
     grid: RmpGrid
     baselines: dict = field(default_factory=dict)
     constant_heading_deg: float | None = None
+    constant_headings_deg: dict = field(default_factory=dict)  # a toolpath's: per operation
 
     @property
     def improvement(self) -> dict:
@@ -128,14 +131,20 @@ class Plan:
         """One plain sentence on the gain over the best constant heading."""
         ref = self.baselines.get("constant_heading")
         if ref is None:
-            return "no constant spindle heading is valid along the whole path; the gain is against delta-alpha = 0"
+            return ("no constant spindle heading is valid along the whole path"
+                    + ("" if isinstance(self.task.product, ProductModel) else " (nor one per operation)")
+                    + "; the gain is against delta-alpha = 0")
         measure = _selection_objective(self.options.objective)
         gain = self.improvement["objective"]
         label = "mean deviation" if measure == "mean" else f"{measure} deviation" if measure == "max" else f"mean {measure} error" \
             if measure in ("contour", "depth") else "mean process part"
+        held = (f"{self.constant_heading_deg:.0f} deg" if not self.constant_headings_deg else
+                f"the best heading of each of the {len(self.constant_headings_deg)} operations")
         if not np.isfinite(gain) or gain < 0.5:
-            return (f"the planned path is no better than holding the spindle at {self.constant_heading_deg:.0f} deg "
+            return (f"the planned path is no better than holding the spindle at {held} "
                     f"({label} {gain:+.1f} %): a constant heading is enough for this task")
+        if self.constant_headings_deg:
+            return f"{gain:.1f} % less {label} than holding the spindle at {held}"
         return (f"{gain:.1f} % less {label} than the best constant spindle heading "
                 f"({self.constant_heading_deg:.0f} deg)")
 
@@ -171,6 +180,43 @@ def constant_heading_values(grid: RmpGrid, objective: str) -> np.ndarray:
     else:
         value = np.sum((c[1:] + c[:-1]) * np.diff(grid.k)[:, None], axis=0) / 2.0
     return np.where(ok, value, np.inf)
+
+
+def best_heading_per_operation(grid: RmpGrid, objective: str) -> tuple[dict, EvaluatedPath] | None:
+    """A toolpath's best constant heading per operation: ({operation: psi (rad)}, its exact path).
+
+    What a CAM post that fixes the spindle orientation of each operation gives (the spindle re-orients in
+    the links between operations): for each operation the grid heading of least objective over its rows
+    (all its states valid), then the whole program evaluated exactly. None if an operation has no such
+    heading, or the result is no valid motion."""
+    space = grid.space
+    prod = space.task.product
+    assert isinstance(prod, PathProduct), "edge tasks have one heading: best_constant_heading"
+    sel = _selection_objective(objective)
+    cost = grid.state_cost_of(sel)[:, :grid.dalpha.size - 1 if grid.circular else grid.dalpha.size]
+    seg_ops = [s.operation for s in prod.toolpath.segments]
+    row_seg = prod.edge_index(grid.k)
+    link = np.zeros(grid.k.size - 1, dtype=bool)
+    link[space.link_rows(grid.k)] = True
+    headings: dict = {}
+    for op in dict.fromkeys(seg_ops):
+        rows = np.isin(row_seg, [i for i, o in enumerate(seg_ops) if o == op])
+        c = cost[rows]
+        ok = np.all(np.isfinite(c), axis=0)
+        if not ok.any():
+            return None
+        if sel == "max":
+            value = np.max(c, axis=0)
+        else:
+            span = rows[:-1] & rows[1:] & ~link
+            dk = np.diff(grid.k)[span]
+            value = np.sum((cost[:-1][span] + cost[1:][span]) * dk[:, None], axis=0) / 2.0
+        headings[op] = float(grid.dalpha[int(np.argmin(np.where(ok, value, np.inf)))])
+    k = prod.samples(grid.k)
+    ops = np.array(seg_ops, dtype=object)[prod.edge_index(k)]
+    da = np.array([headings[o] for o in ops])
+    path = evaluate_path(space, k, da)
+    return (headings, path) if path.valid else None
 
 
 def best_constant_heading(grid: RmpGrid, objective: str, candidates: int = 5,
@@ -265,10 +311,16 @@ def plan_task(task: MillingTask, configuration: int | None = None, options: Plan
     path = evaluate_path(space, k, dalpha, options.epsilon)
     k0, dalpha0 = baseline_samples(space, prod.samples(grid.k))
     baseline = evaluate_path(space, k0, dalpha0, options.epsilon)
-    constant = best_constant_heading(grid, options.objective)
+    headings: dict = {}
+    if isinstance(prod, ProductModel):
+        constant = best_constant_heading(grid, options.objective)
+    else:  # a toolpath: one heading per operation, what a CAM post gives
+        per_op = best_heading_per_operation(grid, options.objective)
+        constant = None if per_op is None else (next(iter(per_op[0].values())), per_op[1])
+        headings = {} if per_op is None else {o: float(np.degrees(h)) for o, h in per_op[0].items()}
     baselines = {"delta_alpha_zero": baseline, "constant_heading": None if constant is None else constant[1],
                  "input_orientation": None}
     timings["evaluation"] = time.perf_counter() - t2
     report("evaluation", 1.0)
     return Plan(task, configuration, options, path, baseline, planning, timings, grid, baselines,
-                None if constant is None else float(np.degrees(constant[0])))
+                None if constant is None else float(np.degrees(constant[0])), headings)
