@@ -19,6 +19,7 @@ import numpy as np
 
 from stiffmill.core.errors import InputError
 from stiffmill.core.planning.plan import Plan
+from stiffmill.core.product import ProductModel
 
 from .plan_json import plan_json, plan_to_dict
 from .units import m_to_mm, rad_to_deg
@@ -37,15 +38,39 @@ def program_name(task_path: str | Path) -> str:
     return name if name.strip("_") else "stiffmill"
 
 
+def path_time_s(plan: Plan) -> np.ndarray:
+    """(N,) time from the start (s) at each sample: the feed's on cuts, the longer of the rapid and what the
+    joints need on a link between toolpath segments; turns in place at corner stops count no time here."""
+    p, prod = plan.path, plan.task.product
+    if p.k.size < 2:
+        return np.zeros(p.k.size)
+    dt = np.diff(p.k) * prod.seconds_per_k(p.k[1:], plan.task.process.cutting.feed_rate_m_s)
+    dt[np.diff(p.k) == 0] = 0.0
+    for k_next, _, joints_s, _ in p.links:
+        i = int(np.searchsorted(p.k, k_next)) - 1
+        if 0 <= i < dt.size:
+            dt[i] = joints_s
+    return np.concatenate([[0.0], np.cumsum(dt)])
+
+
 def joints_csv(plan: Plan) -> str:
-    """One row per path sample: k, delta-alpha, A1..A6 (deg), state cost and deviation (mm); empty cells
+    """One row per path sample: k, delta-alpha, A1..A6 (deg), state cost and deviation (mm), the time from
+    the start (s), the TCP's path length from the start (mm), and on a toolpath the operation; empty cells
     where a value is not defined (an unreachable sample)."""
-    p = plan.path
-    head = "k,dalpha_deg,A1_deg,A2_deg,A3_deg,A4_deg,A5_deg,A6_deg,cost_mm,dx_mm,dy_mm,dz_mm\n"
-    table = np.column_stack([rad_to_deg(p.dalpha), rad_to_deg(p.q), p.cost_mm, m_to_mm(p.deviation_m)])
+    p, prod = plan.path, plan.task.product
+    toolpath = not isinstance(prod, ProductModel)
+    head = ("k,dalpha_deg,A1_deg,A2_deg,A3_deg,A4_deg,A5_deg,A6_deg,cost_mm,dx_mm,dy_mm,dz_mm,time_s,path_mm"
+            + (",operation" if toolpath else "") + "\n")
+    tcp_mm = m_to_mm(p.tcp_frames[:, :3, 3])
+    path_mm = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(tcp_mm, axis=0), axis=1))])
+    table = np.column_stack([rad_to_deg(p.dalpha), rad_to_deg(p.q), p.cost_mm, m_to_mm(p.deviation_m),
+                             path_time_s(plan), path_mm])
     buf = io.StringIO()
     np.savetxt(buf, table, fmt="%.6f", delimiter=",")
     rows = buf.getvalue().replace("nan", "").splitlines()
+    if toolpath:
+        ops = [prod.toolpath.segments[m].operation.replace(",", " ") for m in prod.edge_index(p.k).tolist()]
+        return head + "".join(f"{k:.6g},{row},{op}\n" for k, row, op in zip(p.k.tolist(), rows, ops))
     return head + "".join(f"{k:.6g},{row}\n" for k, row in zip(p.k.tolist(), rows))
 
 

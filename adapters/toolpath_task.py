@@ -39,7 +39,7 @@ class ToolpathOptions:
     ``part_frame_mm_deg``: X, Y, Z (mm) and A, B, C (deg, KUKA's Z-Y'-X'') of the toolpath's origin in
     the robot's world; ``tool``: the spindle mount of the robot folder; ``tool_diameter_mm`` and
     ``spindle_rpm`` override the file's; ``units`` is the toolpath's length unit where the file does not
-    state it.
+    state it; ``configuration`` (KUKA Status) forces an IK branch, else the best of the eight is chosen.
     """
 
     robot: str = "kuka_kr270_r2700_ultra"
@@ -53,7 +53,7 @@ class ToolpathOptions:
     tool_diameter_mm: float | None = None
     units: str | None = None
     compliance_units: str | None = None
-    configuration: int = 2
+    configuration: int | None = None  # None: chosen over the eight branches (core.planning.configuration)
     rapid_mm_s: float = DEFAULT_RAPID_M_S * 1e3
 
 
@@ -133,7 +133,13 @@ def task_from_toolpath(tp: Toolpath, options: ToolpathOptions = ToolpathOptions(
     process = ProcessModel(cutting, material(o.material))
     resource = load_resource(o.robot, o.tool, None, o.compliance_units)
     product = PathProduct(tp, part_frame(o.part_frame_mm_deg), float(mm_to_m(o.rapid_mm_s)))
-    task = MillingTask(product, process, resource, name or tp.source, o.configuration)
+    task = MillingTask(product, process, resource, name or tp.source, 2 if o.configuration is None else o.configuration)
+    if o.configuration is None:  # the toolpath states none: the branch valid along the program, of least cost
+        from stiffmill.core.planning.configuration import choose_configuration
+
+        choice = choose_configuration(task)
+        task = MillingTask(product, process, resource, task.name, choice.configuration)
+        notes.append(f"{tp.source}: {choice.describe()}")
     return LoadedTask(task, tp.source, notes)
 
 

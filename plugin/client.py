@@ -13,10 +13,10 @@ import time
 import uuid
 from pathlib import Path
 
-from .projects import pack_project
+from .projects import pack_project, process_document, project_kind, request_toolpath_options
 from .protocol import PREFIX, ServiceError, keys
 
-__all__ = ["PlannerClient"]
+__all__ = ["PlannerClient", "pack_request"]
 
 
 class PlannerClient:
@@ -139,13 +139,31 @@ class PlannerClient:
             raise ServiceError("INTERNAL", "the service's reply holds no plan.json", {"request_id": meta.get("request_id")})
         return files, meta
 
-    def plan_file(self, path: str | Path, options: dict | None = None, **kw) -> tuple[dict, dict]:
+    def plan_file(self, path: str | Path, options: dict | None = None, toolpath_options=None, **kw) -> tuple[dict, dict]:
         """Plan a project file: an AML project (sent zipped with the files it references), a zipped project
-        (.amlx/.zip) or a JSON task.
+        (.amlx/.zip), a JSON task, or a CAM toolpath (.cl/.apt/.cls, .nc/.ngc/.gcode/.tap, .csv; sent as its
+        text) with ``toolpath_options`` (:class:`~stiffmill.adapters.toolpath_task.ToolpathOptions`, sent as
+        ``options.process``; ignored for other projects, as ``stiffmill plan`` ignores them).
 
         The project is read here first with the loader ``stiffmill plan`` uses: a broken project (say, a
-        referenced file missing) raises its :class:`~stiffmill.core.errors.InputError` with the same
-        message, and nothing is sent.
+        referenced file missing, a bad toolpath line, no depth of cut) raises its
+        :class:`~stiffmill.core.errors.InputError` with the same message, and nothing is sent.
         """
-        payload, encoding = pack_project(path)
+        payload, encoding, options = pack_request(path, options, toolpath_options)
         return self.request(payload, encoding, options, **kw)
+
+
+def pack_request(path: str | Path, options: dict | None = None, toolpath_options=None) -> tuple[bytes, str, dict]:
+    """``(payload, encoding, options)`` of a request for a project file, checked here first (see
+    :meth:`PlannerClient.plan_file`). A toolpath's ``toolpath_options`` become ``options.process``; without
+    them an ``options.process`` already in ``options`` is read (as the service reads it) and checked with the
+    toolpath, and without either the toolpath is checked with the defaults (which lack the depth of cut and
+    the teeth)."""
+    options = dict(options or {})
+    if project_kind(path) != "toolpath":
+        return (*pack_project(path), options)
+    if toolpath_options is None:
+        toolpath_options = request_toolpath_options(options.get("process"))
+    payload, encoding = pack_project(path, toolpath_options=toolpath_options)
+    options["process"] = process_document(toolpath_options)
+    return payload, encoding, options

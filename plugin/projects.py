@@ -5,7 +5,12 @@
 - an AML file (``.aml``, ``model/vnd.automationml+xml``);
 - a zipped project (``.amlx``/``.zip``, ``application/zip``): exactly one ``.aml`` file with the STL, URDF and
   process files it references;
-- a stiffmill task (``.json``, ``application/json``); sent as bytes it must name a bundled robot.
+- a stiffmill task (``.json``, ``application/json``); sent as bytes it must name a bundled robot;
+- a CAM toolpath (APT CL ``.cl``/``.apt``/``.cls``, ``text/x-apt``; G-code ``.nc``/``.ngc``/``.gcode``/``.tap``,
+  ``text/x-gcode``; a point list ``.csv``, ``text/csv``) with the
+  :class:`~stiffmill.adapters.toolpath_task.ToolpathOptions` of what it does not state. Sent as bytes it is
+  UTF-8 text named ``payload.cl``, ``payload.nc`` or ``payload.csv`` in messages, and its options are a
+  request's ``options.process`` (:func:`request_toolpath_options`; :func:`process_document` writes them).
 
 Every failure is an :class:`~stiffmill.core.errors.InputError` (the AML importer's
 :class:`~stiffmill.aml.errors.AmlError` is one) with a one-line message: the command line prints it and
@@ -31,12 +36,23 @@ from pathlib import Path, PurePosixPath
 from stiffmill.core.errors import InputError
 
 __all__ = ["ProjectError", "ProjectLimits", "DEFAULT_LIMITS", "load_project", "pack_project", "zip_project",
-           "extract_zip", "project_kind", "with_compliance_units", "scrub_paths"]
+           "extract_zip", "project_kind", "with_compliance_units", "scrub_paths", "request_toolpath_options",
+           "process_document", "ENCODING_AML", "ENCODING_ZIP", "ENCODING_JSON", "ENCODING_APT", "ENCODING_GCODE",
+           "ENCODING_CSV", "TOOLPATH_ENCODINGS"]
 
 ENCODING_AML = "model/vnd.automationml+xml"
 ENCODING_ZIP = "application/zip"
 ENCODING_JSON = "application/json"
-_KINDS = {ENCODING_AML: "aml", ENCODING_ZIP: "zip", ENCODING_JSON: "json"}
+ENCODING_APT = "text/x-apt"
+ENCODING_GCODE = "text/x-gcode"
+ENCODING_CSV = "text/csv"
+# a toolpath payload's MIME type -> its reader (the same as adapters.toolpaths.TOOLPATH_MIME) and the suffix of
+# the name its messages use
+TOOLPATH_ENCODINGS = {ENCODING_APT: "apt", ENCODING_GCODE: "gcode", ENCODING_CSV: "csv"}
+_PAYLOAD_SUFFIX = {"apt": ".cl", "gcode": ".nc", "csv": ".csv"}
+_KINDS = {ENCODING_AML: "aml", ENCODING_ZIP: "zip", ENCODING_JSON: "json",
+          **{enc: "toolpath" for enc in TOOLPATH_ENCODINGS}}
+PROCESS_OPTION = "options.process"  # where a request carries a toolpath's process
 _CHUNK = 1 << 20
 
 
@@ -69,10 +85,10 @@ def project_kind(path: str | Path, encoding: str | None = None) -> str:
     toolpath by its suffix, anything else is JSON)."""
     if encoding is not None:
         enc = encoding.split(";", 1)[0].strip()
-        if enc not in _KINDS:
-            raise ProjectError("payload", f"unknown encoding {enc!r}; use {ENCODING_AML}, {ENCODING_ZIP} or "
-                                          f"{ENCODING_JSON}")
-        return _KINDS[enc]
+        if enc.lower() not in _KINDS:
+            raise ProjectError("payload", f"unknown encoding {enc!r}; use {', '.join(list(_KINDS)[:-1])} or "
+                                          f"{list(_KINDS)[-1]}")
+        return _KINDS[enc.lower()]
     name = str(path).lower()
     if name.endswith(".aml"):
         return "aml"
@@ -245,9 +261,11 @@ def load_project(source: str | Path | bytes, encoding: str | None = None, *, wor
 
     ``source`` is a path (its kind from ``encoding``, else from its suffix: .aml, .amlx/.zip, a CAM toolpath
     -- .cl/.apt/.cls, .nc/.ngc/.gcode/.tap, .csv -- with ``toolpath_options``
-    (:class:`~stiffmill.adapters.toolpath_task.ToolpathOptions`), anything else a JSON task) or the bytes of a request (``encoding`` required). A zip is unpacked into ``workdir`` (an
-    empty folder the caller removes) or into a temporary folder removed on return. Raises
-    :class:`~stiffmill.core.errors.InputError` (one line; for AML, an ``AmlError``).
+    (:class:`~stiffmill.adapters.toolpath_task.ToolpathOptions`), anything else a JSON task) or the bytes of a
+    request (``encoding`` required; a toolpath's ``text/x-apt``, ``text/x-gcode`` or ``text/csv``, UTF-8, its
+    task named "payload"). A zip is unpacked into ``workdir`` (an empty folder the caller removes) or into a
+    temporary folder removed on return. Raises :class:`~stiffmill.core.errors.InputError` (one line; for AML,
+    an ``AmlError``).
     """
     from stiffmill.aml.ppr import import_aml
 
@@ -260,6 +278,8 @@ def load_project(source: str | Path | bytes, encoding: str | None = None, *, wor
             raise ProjectError(label, f"is {len(payload)} bytes, over the {limits.max_bytes} byte limit for a project")
         if kind == "json":
             return _json_task(payload, label, warnings)
+        if kind == "toolpath":
+            return _toolpath_payload(payload, encoding, toolpath_options, warnings)
     else:
         path = Path(source)
         payload, kind, label = None, project_kind(path, encoding), str(source)
@@ -313,6 +333,106 @@ def _load_in(folder: Path, payload: bytes | None, path: Path | None, kind: str, 
     return imp.task
 
 
+# the command line's names of what a toolpath task needs -> the keys of a process document
+_PROCESS_KEY = {"--depth-mm": "depth_of_cut_mm", "--teeth": "teeth", "--tool-diameter-mm": "tool_diameter_mm",
+                "--spindle-rpm": "spindle_speed_rpm", "--width-mm": "width_of_cut_mm", "--material": "material",
+                "--robot": "robot", "--part-frame": "part_frame", "--units": "units", "--rapid-mm-s": "rapid_mm_s"}
+
+
+def _in_request_terms(exc: InputError) -> InputError:
+    """An error of a toolpath task built from a request, naming ``options.process.<key>`` where the task
+    builder names the command line's option."""
+    names = [n.strip() for n in str(exc.field).split(",")]
+    if not all(n in _PROCESS_KEY for n in names):
+        return exc
+    problem = exc.problem.replace(" as options or in a process file (--process)", f" in {PROCESS_OPTION}")
+    return InputError(", ".join(f"{PROCESS_OPTION}.{_PROCESS_KEY[n]}" for n in names), exc.value, problem)
+
+
+def _toolpath_payload(payload: bytes, encoding: str, options, warnings: list | None):
+    """The task of a toolpath sent as bytes: UTF-8 text of the MIME type's format, named payload.<suffix>."""
+    from stiffmill.adapters.toolpath_task import ToolpathOptions, task_from_toolpath
+    from stiffmill.adapters.toolpaths import read_toolpath
+
+    fmt = TOOLPATH_ENCODINGS[encoding.split(";", 1)[0].strip().lower()]
+    label = "payload" + _PAYLOAD_SUFFIX[fmt]
+    try:
+        text = payload.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ProjectError(label, f"is not UTF-8 text (byte {exc.start}); a toolpath payload ({encoding}) is sent "
+                                  "as UTF-8") from None
+    o = ToolpathOptions() if options is None else options
+    tp = read_toolpath(text=text, kind=fmt, source=label, units=o.units)
+    try:
+        tf = task_from_toolpath(tp, o, "payload")
+    except InputError as exc:
+        raise _in_request_terms(exc) from None
+    if warnings is not None:
+        warnings.extend(tf.warnings)
+    return tf.task
+
+
+def _dotted(text: str) -> str:
+    """``options.process: key`` (how the process reader names a key of ``source``) as ``options.process.key``."""
+    return text.replace(f"{PROCESS_OPTION}: ", f"{PROCESS_OPTION}.")
+
+
+def request_toolpath_options(process: dict | None, warnings: list | None = None):
+    """The :class:`~stiffmill.adapters.toolpath_task.ToolpathOptions` of a request's ``options.process``: a
+    ``stiffmill.process/1`` document (its ``schema`` key may be left out), checked by
+    :func:`~stiffmill.adapters.process_files.process_from_dict`; its robot must be one bundled with the
+    service (no folders of the server). None: the defaults. Errors name ``options.process.<key>``; the
+    reader's warnings (unknown keys) go to ``warnings``."""
+    from stiffmill.adapters.process_files import SCHEMA, process_from_dict
+    from stiffmill.adapters.resource_files import bundled_robots
+    from stiffmill.adapters.toolpath_task import ToolpathOptions
+
+    if process is None:
+        return ToolpathOptions()
+    if not isinstance(process, dict):
+        raise InputError(PROCESS_OPTION, process, f"must be a JSON object (a {SCHEMA} document)")
+    robot = process.get("robot")
+    if isinstance(robot, str) and robot.strip() not in bundled_robots():
+        raise InputError(f"{PROCESS_OPTION}.robot", robot, "is no robot of this service: a request names a robot "
+                                                           f"bundled with it ({', '.join(bundled_robots())})")
+    try:
+        kwargs, notes = process_from_dict({"schema": SCHEMA, **process}, PROCESS_OPTION)
+    except InputError as exc:
+        raise InputError(_dotted(str(exc.field)), exc.value, exc.problem) from None
+    if warnings is not None:
+        warnings.extend(_dotted(w) for w in notes)
+    return ToolpathOptions(**kwargs)
+
+
+# ToolpathOptions field -> key of a process document, for those that are written as they are
+_PROCESS_FIELDS = (("robot", "robot", str), ("tool", "tool", str), ("material", "material", str),
+                   ("depth_of_cut_mm", "depth_of_cut_mm", float), ("width_of_cut_mm", "width_of_cut_mm", float),
+                   ("teeth", "teeth", int), ("spindle_rpm", "spindle_speed_rpm", float),
+                   ("tool_diameter_mm", "tool_diameter_mm", float), ("units", "units", str),
+                   ("compliance_units", "compliance_units", str), ("configuration", "configuration", int),
+                   ("rapid_mm_s", "rapid_mm_s", float))
+
+
+def process_document(options) -> dict:
+    """The ``stiffmill.process/1`` document of :class:`~stiffmill.adapters.toolpath_task.ToolpathOptions`:
+    what a request sends as ``options.process`` (:func:`request_toolpath_options` reads it back to the same
+    options). A robot folder cannot be sent (the service plans with its bundled robots): an InputError."""
+    from stiffmill.adapters.process_files import SCHEMA
+    from stiffmill.adapters.resource_files import bundled_robots
+
+    if options.robot not in bundled_robots():
+        raise InputError("robot (--robot or the process file's)", options.robot, "is not a bundled robot: the planner "
+                         f"service plans with its bundled robots only ({', '.join(bundled_robots())})")
+    doc: dict = {"schema": SCHEMA}
+    for name, key, cast in _PROCESS_FIELDS:
+        value = getattr(options, name)
+        if value is not None:
+            doc[key] = cast(value)
+    frame = [float(x) for x in options.part_frame_mm_deg]
+    doc["part_frame"] = {"xyz_mm": frame[:3], "abc_deg": frame[3:]}
+    return doc
+
+
 def with_compliance_units(task, units: str | None, field: str):
     """``task`` with its compliance tables read in ``units`` (None: unchanged)."""
     if not units:
@@ -339,15 +459,37 @@ def zip_project(aml_path: str | Path) -> bytes:
     return buf.getvalue()
 
 
-def pack_project(path: str | Path, limits: ProjectLimits = DEFAULT_LIMITS) -> tuple[bytes, str]:
+def pack_project(path: str | Path, limits: ProjectLimits = DEFAULT_LIMITS, toolpath_options=None) -> tuple[bytes, str]:
     """What a client sends for a project file: ``(payload, encoding)``.
 
     The project is loaded here first, with :func:`load_project`, so that a broken project fails locally
-    with the same message as ``stiffmill plan``; an AML file is sent zipped with the files it references.
+    with the same message as ``stiffmill plan``; an AML file is sent zipped with the files it references. A
+    CAM toolpath is sent as its text (UTF-8; a file that is not UTF-8 is read as latin-1, as ``stiffmill
+    plan`` reads it) with its MIME type (``text/x-apt``, ``text/x-gcode``, ``text/csv``): it is read here,
+    and with ``toolpath_options`` (what the request's ``options.process`` will say) its task is built too.
     """
     p = Path(path)
     kind = project_kind(p)
     if kind == "aml":
         return zip_project(p), ENCODING_ZIP
+    if kind == "toolpath":
+        return _pack_toolpath(p, limits, toolpath_options)
     load_project(p, limits=limits)
     return p.read_bytes(), (ENCODING_ZIP if kind == "zip" else ENCODING_JSON)
+
+
+def _pack_toolpath(p: Path, limits: ProjectLimits, toolpath_options) -> tuple[bytes, str]:
+    from stiffmill.adapters.toolpaths import TOOLPATH_SUFFIXES, read_toolpath
+
+    _check_file(p, limits)
+    if toolpath_options is None:
+        read_toolpath(p)  # the file alone: its options go separately
+    else:
+        load_project(p, limits=limits, toolpath_options=toolpath_options)
+    data = p.read_bytes()
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        text = data.decode("latin-1")
+    fmt = TOOLPATH_SUFFIXES[p.suffix.lower()]
+    return text.encode("utf-8"), next(enc for enc, k in TOOLPATH_ENCODINGS.items() if k == fmt)

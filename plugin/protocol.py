@@ -1,7 +1,9 @@
 """The planner service's wire protocol: keys, encodings, request metadata and errors.
 
 See ``adapters/schemas/request.schema.json``. The project payload is read by :mod:`.projects` (the one
-loader the command line uses too). Everything here is plain data: no Zenoh calls.
+loader the command line uses too): AML, a zipped project, a JSON task, or a CAM toolpath (``text/x-apt``,
+``text/x-gcode``, ``text/csv``) whose process comes in ``options.process``. Everything here is plain data: no
+Zenoh calls.
 """
 from __future__ import annotations
 
@@ -12,10 +14,12 @@ from pathlib import Path
 from stiffmill.core.errors import PlanningError, StiffmillError
 
 # the project payload is read by the one loader of plugin/projects.py (the command line uses it too)
-from .projects import DEFAULT_LIMITS, ENCODING_AML, ENCODING_JSON, ENCODING_ZIP, zip_project  # noqa: F401
+from .projects import (DEFAULT_LIMITS, ENCODING_AML, ENCODING_APT, ENCODING_CSV, ENCODING_GCODE,  # noqa: F401
+                       ENCODING_JSON, ENCODING_ZIP, TOOLPATH_ENCODINGS, zip_project)
 
-__all__ = ["PREFIX", "ENCODING_AML", "ENCODING_ZIP", "ENCODING_JSON", "CODES", "ServiceError", "RequestMeta",
-           "parse_meta", "error_body", "keys", "zip_project", "MAX_PAYLOAD_BYTES", "MAX_SEED"]
+__all__ = ["PREFIX", "ENCODING_AML", "ENCODING_ZIP", "ENCODING_JSON", "ENCODING_APT", "ENCODING_GCODE", "ENCODING_CSV",
+           "TOOLPATH_ENCODINGS", "CODES", "ServiceError", "RequestMeta", "parse_meta", "error_body", "keys",
+           "zip_project", "MAX_PAYLOAD_BYTES", "MAX_SEED"]
 
 PREFIX = "stiffmill"
 CODES = ("BAD_REQUEST", "UNREACHABLE", "TIMEOUT", "CANCELLED", "BUSY", "INTERNAL")

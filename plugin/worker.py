@@ -63,23 +63,39 @@ def plan_request(payload: bytes, encoding: str, options: dict, progress=None, wo
     ``options.reply = "files"`` all output files of ``stiffmill plan`` zipped (KRL program named
     ``options.program_name``).
 
+    A toolpath payload (``text/x-apt``, ``text/x-gcode``, ``text/csv``) is built with ``options.process``
+    (a ``stiffmill.process/1`` document: depth of cut, teeth, part frame, ...) and its task is named
+    ``options.program_name`` where given (as ``stiffmill plan`` names it after the file), else "payload";
+    other payloads take no ``options.process``.
+
     Raises InputError (bad project or options: BAD_REQUEST), ServiceError or PlanningError.
     """
+    from dataclasses import replace
+
     from stiffmill.adapters.outputs import pack_files, plan_files
     from stiffmill.adapters.plan_json import plan_json, plan_to_dict
     from stiffmill.core.planning.plan import PlanOptions, plan_task
 
-    from .projects import load_project, with_compliance_units
+    from .projects import load_project, project_kind, request_toolpath_options, with_compliance_units
     from .protocol import ServiceError
 
     warnings: list[str] = []
-    task = load_project(payload, encoding, workdir=workdir, warnings=warnings)
-    cfg = task.configuration
     o = dict(options)
+    process = o.pop("process", None)
+    program = o.pop("program_name", None)
+    toolpath = project_kind("", encoding) == "toolpath"
+    if process is not None and not toolpath:
+        raise ServiceError("BAD_REQUEST", f"options.process: only toolpath payloads take options.process (text/x-apt, "
+                                          f"text/x-gcode, text/csv), not {encoding}", {"field": "options.process"})
+    toolpath_options = request_toolpath_options(process, warnings) if toolpath else None
+    task = load_project(payload, encoding, workdir=workdir, warnings=warnings, toolpath_options=toolpath_options)
+    if toolpath and program:
+        task = replace(task, name=program)
+    cfg = task.configuration
     task = with_compliance_units(task, o.pop("compliance_units", None), "options.compliance_units")
     cfg = o.pop("configuration", cfg)
     reply = o.pop("reply", "plan")
-    program = o.pop("program_name", "stiffmill")
+    program = program or "stiffmill"
     o.pop("timeout_s", None)
     opts = PlanOptions(**o)
     states = grid_states(task, opts.k_step, opts.dalpha_step_deg)

@@ -117,3 +117,12 @@ def test_program_name_is_one_rule_for_plan_and_request():
     assert program_name("examples/square/square.aml") == "square"
     assert program_name("/x/my part (v2).amlx") == "my_part__v2_"
     assert program_name("...aml") == "stiffmill" and len(program_name("a" * 100 + ".json")) == 64
+
+
+def test_joints_csv_has_time_and_path_length(plan):
+    rows = list(csv.DictReader(io.StringIO(joints_csv(plan))))
+    t = np.array([float(r["time_s"]) for r in rows])
+    s = np.array([float(r["path_mm"]) for r in rows])
+    # the square: 4 x 86 mm at 5 mm/s, the spindle turns at the corner stops count no time
+    assert t[-1] == pytest.approx(4 * 86 / 5.0, rel=1e-9) and np.all(np.diff(t) >= 0)
+    assert s[-1] == pytest.approx(344.0, rel=1e-9)

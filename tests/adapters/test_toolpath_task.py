@@ -125,3 +125,23 @@ def test_the_command_line_plans_a_toolpath_with_a_process_file(rect, tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and not (tmp_path / "o2").exists()
     assert r.stderr.startswith("stiffmill: error: --depth-mm, --teeth, --tool-diameter-mm: rect.nc does not state them")
+
+
+def test_the_configuration_is_chosen_over_the_eight_branches(rect):
+    """No --configuration: the branch valid along the program with the least coarse objective; its full plan
+    is within 2 % of the best full plan over all branches valid along the program (screened coarsely)."""
+    tf = load_toolpath_task(rect, _options())
+    note = next(w for w in tf.warnings if "chosen from the eight IK branches" in w)
+    chosen = tf.task.configuration
+    assert f"configuration {chosen} chosen" in note
+    means = {}
+    for c in range(8):
+        try:
+            p = plan_task(tf.task, c, PlanOptions(dalpha_step_deg=5.0))
+        except PlanningError:
+            continue
+        if p.path.valid:
+            means[c] = p.path.mean_deviation_mm
+    assert chosen in means and means[chosen] <= min(means.values()) * 1.02, (chosen, means)
+    forced = load_toolpath_task(rect, _options(configuration=2))
+    assert forced.task.configuration == 2 and not any("IK branches" in w for w in forced.warnings)

@@ -194,3 +194,151 @@ def test_a_json_task_sent_as_bytes_reads_as_the_file_does(tmp_path):
     warnings: list = []
     load_project(json.dumps(doc).encode(), ENCODING_JSON, warnings=warnings)
     assert warnings == ["payload:1: process.spindle_rpm: unknown key, ignored"]
+
+
+# a small G-code program in mm, the tool pointing down: two passes, ten moves
+GCODE = """%
+(RECT FINISH)
+G21 G17 G90
+T1 M6
+S6000 M3
+G0 X0 Y0 Z5
+G1 Z-1 F300
+G1 X60 Y0 F600
+G1 X60 Y40
+G1 X0 Y40
+G1 X0 Y0
+G0 Z5
+G0 X10 Y10
+G1 Z-1 F300
+G1 X50 Y10 F600
+G1 X50 Y30
+G0 Z5
+M30
+%
+"""
+PROCESS = {"schema": "stiffmill.process/1", "depth_of_cut_mm": 1.0, "teeth": 4, "tool_diameter_mm": 8.0,
+           "part_frame": {"xyz_mm": [1250, -20, 100], "abc_deg": [0, 0, 0]}}
+
+
+def _toolpath_options(**kw):
+    from stiffmill.adapters.toolpath_task import ToolpathOptions
+
+    return ToolpathOptions(**{"part_frame_mm_deg": (1250.0, -20.0, 100.0, 0.0, 0.0, 0.0), "depth_of_cut_mm": 1.0,
+                              "teeth": 4, "tool_diameter_mm": 8.0, **kw})
+
+
+def test_the_toolpath_encodings_are_the_readers():
+    from stiffmill.adapters.toolpaths import TOOLPATH_MIME
+
+    assert projects.TOOLPATH_ENCODINGS == TOOLPATH_MIME
+    for enc in TOOLPATH_MIME:
+        assert projects.project_kind("", enc) == projects.project_kind("", enc.upper() + "; charset=utf-8") == "toolpath"
+    with pytest.raises(InputError, match="unknown encoding 'text/plain'; use .*text/x-gcode or text/csv"):
+        projects.project_kind("", "text/plain")
+
+
+def test_a_toolpath_sent_as_bytes_reads_as_the_file_does(tmp_path):
+    import numpy as np
+
+    f = tmp_path / "rect.nc"
+    f.write_text(GCODE)
+    options = _toolpath_options()
+    local_warnings: list = []
+    remote_warnings: list = []
+    local = load_project(f, warnings=local_warnings, toolpath_options=options)
+    remote = load_project(GCODE.encode(), "text/x-gcode", warnings=remote_warnings, toolpath_options=options)
+    assert (local.name, remote.name) == ("rect", "payload")
+    assert remote.product.k_max == local.product.k_max
+    np.testing.assert_array_equal(remote.product.frame(np.linspace(0, local.product.k_max, 7)),
+                                  local.product.frame(np.linspace(0, local.product.k_max, 7)))
+    assert remote_warnings == [w.replace("rect.nc", "payload.nc") for w in local_warnings]
+    # a bad line: the same message, naming payload.nc and the line
+    bad = GCODE.replace("G1 X60 Y40", "G1 X60 Y40 Q@")
+    line = bad.splitlines().index("G1 X60 Y40 Q@") + 1
+    f.write_text(bad)
+    with pytest.raises(InputError) as at_home:
+        load_project(f, toolpath_options=options)
+    with pytest.raises(InputError) as sent:
+        load_project(bad.encode(), "text/x-gcode", toolpath_options=options)
+    assert str(sent.value).startswith(f"payload.nc:{line} = G1 X60 Y40 Q@: ")
+    assert str(sent.value) == str(at_home.value).replace("rect.nc", "payload.nc")
+    with pytest.raises(InputError, match=r"^payload.nc: is not UTF-8 text \(byte 3\)"):
+        load_project(b"G0 \xff X0", "text/x-gcode", toolpath_options=options)
+    with pytest.raises(InputError, match=r"^payload.cl: is not UTF-8"):
+        load_project(b"\xfe", "text/x-apt", toolpath_options=options)
+    # no options: the depth of cut and the teeth are missing, named as a request's options
+    with pytest.raises(InputError, match=r"^options.process.depth_of_cut_mm, options.process.teeth, "
+                                         r"options.process.tool_diameter_mm: payload.nc does not state them .*"
+                                         r"give them in options.process$"):
+        load_project(GCODE.encode(), "text/x-gcode")
+
+
+def test_a_request_process_reads_back_to_the_same_toolpath_options():
+    from stiffmill.adapters.toolpath_task import ToolpathOptions
+
+    for options in (_toolpath_options(), _toolpath_options(width_of_cut_mm=3.0, material="EN AW-7075", units="inch",
+                                                           spindle_rpm=12000.0, compliance_units="N.m/rad",
+                                                           configuration=3, rapid_mm_s=100.0)):
+        doc = projects.process_document(options)
+        assert doc["schema"] == "stiffmill.process/1"
+        assert projects.request_toolpath_options(json_roundtrip(doc)) == options
+    assert projects.request_toolpath_options(None) == ToolpathOptions()
+    no_schema = {k: v for k, v in PROCESS.items() if k != "schema"}  # its place says what it is
+    assert projects.request_toolpath_options(no_schema) == _toolpath_options()
+
+
+def json_roundtrip(doc):
+    import json
+
+    return json.loads(json.dumps(doc))
+
+
+def test_a_request_process_names_its_keys(tmp_path):
+    read = projects.request_toolpath_options
+    with pytest.raises(InputError, match=r"^options.process.depth_of_cut_mm = 2000: outside the plausible range"):
+        read(dict(PROCESS, depth_of_cut_mm=2000))
+    with pytest.raises(InputError, match=r"^options.process.part_frame.xyz_mm = \[1\]: must be a list of 3"):
+        read(dict(PROCESS, part_frame={"xyz_mm": [1]}))
+    with pytest.raises(InputError, match=r"^options.process.schema = 'stiffmill.task/1': must be"):
+        read(dict(PROCESS, schema="stiffmill.task/1"))
+    with pytest.raises(InputError, match=r"^options.process.teeth = 2.5: must be a whole number"):
+        read(dict(PROCESS, teeth=2.5))
+    warnings: list = []
+    read(dict(PROCESS, depht_of_cut_mm=3), warnings)
+    assert warnings and warnings[0].startswith("options.process.depht_of_cut_mm: unknown key")
+    # the service's robots only: no folder of the server is looked at
+    robot = tmp_path / "robot"
+    shutil.copytree(REPO / "adapters" / "robots" / "kuka_kr270_r2700_ultra", robot)
+    with pytest.raises(InputError, match=r"^options.process.robot = '.*': is no robot of this service"):
+        read(dict(PROCESS, robot=str(robot)))
+    with pytest.raises(InputError, match=r"is not a bundled robot: the planner service plans with its bundled robots"):
+        projects.process_document(_toolpath_options(robot=str(robot)))
+
+
+def test_pack_project_sends_a_toolpath_as_utf8_text_with_its_mime_type(tmp_path):
+    nc = tmp_path / "rect.nc"
+    nc.write_text(GCODE)
+    assert projects.pack_project(nc) == (GCODE.encode(), "text/x-gcode")
+    assert projects.pack_project(nc, toolpath_options=_toolpath_options()) == (GCODE.encode(), "text/x-gcode")
+    latin = tmp_path / "latin.nc"  # read as latin-1 (as `stiffmill plan` reads it), sent as UTF-8
+    latin.write_bytes(GCODE.replace("(RECT FINISH)", "(RECT FINISH \xb5)").encode("latin-1"))
+    payload, encoding = projects.pack_project(latin)
+    assert payload.decode("utf-8") == GCODE.replace("(RECT FINISH)", "(RECT FINISH \xb5)")
+    csv = tmp_path / "pts.csv"
+    csv.write_text("x_mm,y_mm,z_mm,feed_mm_min\n0,0,-1,600\n10,0,-1,600\n")
+    assert projects.pack_project(csv)[1] == "text/csv"
+    cl = REPO / "examples" / "toolpath" / "contour_pocket.cl"
+    assert projects.pack_project(cl) == (cl.read_bytes(), "text/x-apt")
+    # a broken toolpath, or one whose options are missing, fails here with the message of `stiffmill plan`
+    bad = tmp_path / "bad.nc"
+    bad.write_text(GCODE.replace("G1 X60 Y40", "G1 X60 Y40 Q@"))
+    for options in (None, _toolpath_options()):
+        with pytest.raises(InputError) as packed:
+            projects.pack_project(bad, toolpath_options=options)
+        with pytest.raises(InputError) as loaded:
+            load_project(bad, toolpath_options=_toolpath_options())
+        assert str(packed.value) == str(loaded.value) and str(packed.value).startswith("bad.nc:9 = ")
+    with pytest.raises(InputError, match="--depth-mm, --teeth, --tool-diameter-mm: rect.nc does not state them"):
+        projects.pack_project(nc, toolpath_options=_toolpath_options(depth_of_cut_mm=None, teeth=None,
+                                                                      tool_diameter_mm=None))

@@ -27,6 +27,30 @@ PROJECT = REPO / "examples" / "square" / "square.aml"
 LONG = {"planner": "trrt", "trrt_restarts": 200, "time_limit_s": 60.0}  # many T-RRT runs: tens of seconds
 LONG5 = dict(LONG, dalpha_step_deg=5)  # the same on the coarse grid (29,273 states)
 TASK = REPO / "examples" / "square" / "task.json"  # names the bundled robot: it can be sent as JSON
+# a small G-code program (mm, the tool pointing down, ten moves in two passes) and what it does not state
+GCODE = """%
+(RECT FINISH)
+G21 G17 G90
+T1 M6
+S6000 M3
+G0 X0 Y0 Z5
+G1 Z-1 F300
+G1 X60 Y0 F600
+G1 X60 Y40
+G1 X0 Y40
+G1 X0 Y0
+G0 Z5
+G0 X10 Y10
+G1 Z-1 F300
+G1 X50 Y10 F600
+G1 X50 Y30
+G0 Z5
+M30
+%
+"""
+PROCESS = {"schema": "stiffmill.process/1", "depth_of_cut_mm": 1.0, "teeth": 4, "tool_diameter_mm": 8.0,
+           "part_frame": {"xyz_mm": [1250, -20, 100], "abc_deg": [0, 0, 0]}}
+TOOLPATH_ARGS = ["--part-frame", "1250,-20,100,0,0,0", "--depth-mm", "1", "--teeth", "4", "--tool-diameter-mm", "8"]
 
 
 def _free_port() -> int:
@@ -410,6 +434,146 @@ def test_the_request_command_exit_codes(service, tmp_path):
     r = run(str(far), "--out", str(tmp_path / "o3"))
     assert r.returncode == 3 and "UNREACHABLE" in r.stderr and r.stderr.count("\n") == 1
     assert not (tmp_path / "o2").exists() and not (tmp_path / "o3").exists()
+
+
+def _toolpath_options():
+    from stiffmill.adapters.toolpath_task import ToolpathOptions
+
+    return ToolpathOptions(part_frame_mm_deg=(1250.0, -20.0, 100.0, 0.0, 0.0, 0.0), depth_of_cut_mm=1.0, teeth=4,
+                           tool_diameter_mm=8.0)
+
+
+def test_a_gcode_payload_plans_as_the_local_toolpath_task(service, tmp_path):
+    from stiffmill.adapters.toolpath_task import load_toolpath_task
+    from stiffmill.adapters.units import rad_to_deg
+    from stiffmill.core.planning import PlanOptions, plan_task
+    from stiffmill.plugin.protocol import ENCODING_GCODE
+
+    nc = tmp_path / "rect.nc"
+    nc.write_text(GCODE)
+    tf = load_toolpath_task(nc, _toolpath_options())
+    local = plan_task(tf.task, tf.task.configuration, PlanOptions(dalpha_step_deg=5))
+    assert local.path.valid
+    with ThreadPoolExecutor(2) as pool:  # the wire format as a CAM tool writes it, and the client's own
+        sent = pool.submit(service.client.request, GCODE.encode(), ENCODING_GCODE,
+                           {"dalpha_step_deg": 5, "process": PROCESS}, timeout_s=60)
+        packed = pool.submit(service.client.plan_file, nc, {"dalpha_step_deg": 5},
+                             toolpath_options=_toolpath_options(), timeout_s=60)
+        docs = [sent.result(90)[0], packed.result(90)[0]]
+    for doc in docs:
+        sm = doc["summary"]
+        assert sm["mean_deviation_mm"] == pytest.approx(local.path.mean_deviation_mm, rel=0, abs=1e-9)
+        assert sm["max_deviation_mm"] == pytest.approx(local.path.max_deviation_mm, rel=0, abs=1e-9)
+        np.testing.assert_allclose(doc["joint_path_deg"], rad_to_deg(local.path.q), rtol=0, atol=1e-9)
+        assert doc["task"]["toolpath"]["source"] == "payload.nc" and doc["task"]["name"] == "payload"
+        assert any(w.startswith("units: mm (from G21 at payload.nc:3)") for w in doc["warnings"])
+    assert docs[0]["joint_path_deg"] == docs[1]["joint_path_deg"]
+
+
+def test_bad_toolpath_requests_are_bad_requests_naming_the_line_or_the_option(service):
+    from stiffmill.plugin.protocol import ENCODING_APT, ENCODING_GCODE, ENCODING_ZIP, zip_project
+
+    bad_line = GCODE.replace("G1 X60 Y40", "G1 X60 Y40 Q@")
+    line = bad_line.splitlines().index("G1 X60 Y40 Q@") + 1
+    no_depth = {k: v for k, v in PROCESS.items() if k not in ("depth_of_cut_mm", "teeth")}
+    asks = {
+        "line": (bad_line.encode(), ENCODING_GCODE, {"process": PROCESS}),
+        "missing": (GCODE.encode(), ENCODING_GCODE, {"process": no_depth}),
+        "none": (GCODE.encode(), ENCODING_GCODE, {}),
+        "range": (GCODE.encode(), ENCODING_GCODE, {"process": dict(PROCESS, depth_of_cut_mm=2000)}),
+        "robot": (GCODE.encode(), ENCODING_GCODE, {"process": dict(PROCESS, robot=str(REPO / "adapters" / "robots"
+                                                                                      / "kuka_kr270_r2700_ultra"))}),
+        "type": (GCODE.encode(), ENCODING_GCODE, {"process": [1, 2]}),
+        "utf8": (b"G0 X0 Y0 Z5 (\xff)\n", ENCODING_GCODE, {"process": PROCESS}),
+        "apt": (b"GOTO/1,2\n", ENCODING_APT, {"process": PROCESS}),
+        "aml": (zip_project(PROJECT), ENCODING_ZIP, {"process": PROCESS}),
+        "json": (TASK.read_bytes(), ENCODING_JSON, {"process": PROCESS}),
+    }
+
+    def bad(payload, encoding, options):
+        try:
+            service.client.request(payload, encoding, dict(options, dalpha_step_deg=5), timeout_s=30)
+        except ServiceError as exc:
+            return exc
+        raise AssertionError(f"{encoding} {options} was planned")
+
+    with ThreadPoolExecutor(4) as pool:
+        futures = {name: pool.submit(bad, *ask) for name, ask in asks.items()}
+        got = {name: f.result(60) for name, f in futures.items()}
+    assert {e.code for e in got.values()} == {"BAD_REQUEST"}, {n: (e.code, e.message) for n, e in got.items()}
+    assert got["line"].message.startswith(f"payload.nc:{line} = G1 X60 Y40 Q@: cannot read 'Q@'")
+    for name in ("missing", "none"):
+        assert got[name].message.startswith("options.process.depth_of_cut_mm, options.process.teeth"), name
+        assert "payload.nc does not state them" in got[name].message
+    assert got["missing"].details["field"] == "options.process.depth_of_cut_mm, options.process.teeth"
+    assert got["range"].message.startswith("options.process.depth_of_cut_mm = 2000: outside the plausible range")
+    assert "options.process.robot" in got["robot"].message and "is no robot of this service" in got["robot"].message
+    assert "options/process" in got["type"].message  # the request schema: an object
+    assert got["utf8"].message.startswith("payload.nc: is not UTF-8 text (byte 13)")
+    assert got["apt"].message.startswith("payload.cl")
+    for name in ("aml", "json"):
+        assert "only toolpath payloads take options.process" in got[name].message, name
+        assert got[name].details["field"] == "options.process"
+    for e in got.values():  # no path of the server in what the client sees
+        assert str(REPO) not in e.message and tempfile.gettempdir() not in e.message
+    assert len(service.client.workers()) == 2
+
+
+def test_the_grid_bound_holds_for_a_toolpath_payload(single):
+    from stiffmill.plugin.projects import load_project, request_toolpath_options
+    from stiffmill.plugin.protocol import ENCODING_GCODE
+    from stiffmill.plugin.worker import grid_states
+
+    task = load_project(GCODE.encode(), ENCODING_GCODE, toolpath_options=request_toolpath_options(PROCESS))
+    assert grid_states(task, None, 5) == 132 * 73 <= 29_273  # rows per segment every 2 mm of cut
+    doc, _ = single.client.request(GCODE.encode(), ENCODING_GCODE, {"dalpha_step_deg": 5, "process": PROCESS},
+                                   timeout_s=60)
+    assert doc["summary"]["max_deviation_mm"] > 0
+    with pytest.raises(ServiceError) as exc:  # the 1 deg grid: 132 x 361 states
+        single.client.request(GCODE.encode(), ENCODING_GCODE, {"process": PROCESS}, timeout_s=60)
+    assert exc.value.code == "BAD_REQUEST" and "k_step = 2, dalpha_step_deg = 1" in exc.value.message
+    assert (exc.value.details["states"], exc.value.details["max_states"]) == (grid_states(task, None, 1), 29_273)
+    assert exc.value.details["states"] == 132 * 361
+
+
+def test_the_request_command_sends_a_toolpath_and_writes_what_plan_writes(service, tmp_path):
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "stiffmill.plugin.cli", *args], capture_output=True, text=True,
+                              timeout=120)
+
+    nc = tmp_path / "rect.nc"
+    nc.write_text(GCODE)
+    process = tmp_path / "rect.process.json"  # --process works as for plan: the command line overrides it
+    process.write_text(json.dumps(dict(PROCESS, teeth=2, materal="S235JR")))
+    args = [*TOOLPATH_ARGS, "--process", str(process), "--dalpha-step-deg", "5"]
+    out, local = tmp_path / "out", tmp_path / "local"
+    with ThreadPoolExecutor(2) as pool:
+        remote = pool.submit(cli, "request", str(nc), *args, "--out", str(out), "--connect", service.endpoint,
+                             "--timeout", "60")
+        planned = pool.submit(cli, "plan", str(nc), *args, "--out", str(local))
+        r, p = remote.result(150), planned.result(150)
+    assert r.returncode == 0, r.stderr
+    assert p.returncode == 0, p.stderr
+    assert "materal: unknown key" in r.stderr  # the process file's warning, said before anything is sent
+    for name in ("joints.csv", "rect.src", "rect.dat"):
+        assert (out / name).read_bytes() == (local / name).read_bytes(), name
+    assert json.loads((out / "plan.json").read_text())["task"]["process"]["teeth"] == 4
+    # a broken toolpath, or a missing option, fails locally with plan's message: exit 2, nothing sent (no service
+    # listens on this endpoint: a request would exit 3)
+    bad = tmp_path / "bad.nc"
+    bad.write_text(GCODE.replace("G1 X60 Y40", "G1 X60 Y40 Q@"))
+    nobody = f"tcp/127.0.0.1:{_free_port()}"
+    with ThreadPoolExecutor(4) as pool:
+        runs = [pool.submit(cli, cmd, str(f), *extra, "--out", str(tmp_path / f"o{i}"),
+                            *(["--connect", nobody] if cmd == "request" else []))
+                for i, (cmd, f, extra) in enumerate([("request", bad, TOOLPATH_ARGS), ("plan", bad, TOOLPATH_ARGS),
+                                                     ("request", nc, TOOLPATH_ARGS[:2]), ("plan", nc, TOOLPATH_ARGS[:2])])]
+        (rb, pb, rm, pm) = [f.result(150) for f in runs]
+    for a, b in ((rb, pb), (rm, pm)):
+        assert a.returncode == b.returncode == 2, (a.stderr, b.stderr)
+        assert a.stderr == b.stderr and a.stderr.count("\n") == 1
+    assert "bad.nc:9 = G1 X60 Y40 Q@" in rb.stderr and "--depth-mm, --teeth" in rm.stderr
+    assert not any((tmp_path / f"o{i}").exists() for i in range(4))
 
 
 class _FakeQuery:
