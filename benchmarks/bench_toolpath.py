@@ -6,7 +6,7 @@ is planned by ``stiffmill plan`` in its own process (so that peak RSS is that pl
 deviation, delta-alpha at 1 deg. Printed per size: points, cut length, planning rows x columns, wall time
 (import + plan + outputs) and peak RSS, the stages (cost map, planning, evaluation, output), and the
 slope of time against points (linear in path length, not quadratic). A second table compares the
-default coarse evaluation (rows every 2 mm, state cost exact every 6 deg) with exact evaluation on the
+default coarse evaluation (rows every 2 mm, state cost exact every 12 deg) with exact evaluation on the
 first 1k points: the exact mean deviation of the two plans and their times.
 
     python benchmarks/bench_toolpath.py [--sizes 1000,3000,0] [--part-frame 1250,-50,0,0,0,0]
@@ -81,7 +81,7 @@ def main(sizes: list[int], part_frame: str) -> None:
         src = first_points(1000, tmp)
         coarse = plan(src, tmp / "coarse", part_frame)
         fine = plan(src, tmp / "fine", part_frame, ["--k-step", "0.5", "--exact-dalpha-step-deg", "1"])
-        for name, r in (("default (2 mm rows, exact every 6 deg)", coarse), ("exact (0.5 mm rows, every 1 deg)", fine)):
+        for name, r in (("default (2 mm rows, exact every 12 deg)", coarse), ("exact (0.5 mm rows, every 1 deg)", fine)):
             sm = r["doc"]["summary"]
             print(f"first 1k points, {name}: wall {r['wall_s']:.2f} s; planned path (evaluated exactly at every CL "
                   f"point) mean {sm['mean_deviation_mm']:.5f} mm, max {sm['max_deviation_mm']:.5f} mm")

@@ -221,9 +221,10 @@ class PathProduct:
 
     #: planning rows every this many mm of cut unless told otherwise (the edge product: 1 per k)
     default_k_step = 2.0
-    #: the state cost is exact every 6 deg of delta-alpha, interpolated between (0.03 % of the cost at most
-    #: on the seed's square; benchmarks/bench_toolpath.py measures it on the toolpath)
-    default_exact_dalpha_step_deg = 6.0
+    #: the state cost is exact every 12 deg of delta-alpha, interpolated between (0.03 % of the cost at
+    #: most from 6 deg on the seed's square; plans within 0.002 % of the exact grid's on the real NX program,
+    #: benchmarks/bench_toolpath.py)
+    default_exact_dalpha_step_deg = 12.0
     #: the DP turns the spindle by at most 2 deg per mm within a cut (4 deg per 2 mm row): the joints
     #: would allow tens of degrees per row at CAM feeds, which would cost memory and time for turns a
     #: stiff plan does not make; the links between cuts are free

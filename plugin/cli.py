@@ -456,7 +456,7 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--dalpha-step-deg", type=float, default=1.0, help="planning grid step in delta-alpha (default 1 deg)")
     pl.add_argument("--exact-dalpha-step-deg", type=float, default=None,
                     help="evaluate the state cost exactly every this many deg and interpolate between (default: "
-                         "every grid step on edge tasks, 6 deg on toolpaths)")
+                         "every grid step on edge tasks, 12 deg on toolpaths)")
     pl.set_defaults(func=cmd_plan)
 
     s = sub.add_parser("state", help="evaluate one state (k, delta-alpha) in detail")

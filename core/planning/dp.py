@@ -145,24 +145,32 @@ def transition_steps(grid: RmpGrid, objective: str, epsilon: float = DEFAULT_EPS
     c_pad = padded(cost[:-1], np.nan)
     q_pad = [padded(qj[:-1], np.nan) for qj in q_joint]
 
-    def transitions(d: int):
-        """Step costs (inf where not allowed) of the transitions with column change d beyond the corner shift."""
+    # the step costs of every column change d, written in place: slot 0 is d = 0, then +1, -1, +2, -2, ...
+    # slot-major, so that only the slots used are ever touched (the allocation is for the sound bound)
+    all_steps = np.empty((2 * bound + 1, grid.k.size - 1, na))
+
+    def slot(d: int) -> int:
+        return 2 * abs(d) - 1 if d > 0 else 2 * abs(d)
+
+    def transitions(d: int) -> bool:
+        """Step costs (inf where not allowed) of the transitions with column change d beyond the corner
+        shift, into ``all_steps[slot(d)]``; whether any is allowed."""
         rise = minus_shifted(c_to, c_pad, d)  # c_dst - c_src; nan/inf where either is invalid
         ok = np.isfinite(rise)
         for jn in range(6):
             ok &= joint_within_limit(minus_shifted(q_joint[jn][1:], q_pad[jn], d), jn, limit[:, jn, None])
-        if not ok.any():
-            return None
+        target = all_steps[slot(d)]
         with np.errstate(invalid="ignore"):
             if objective == "mechanical-work":
                 # heading change: the column change plus the corner turn (they cancel when d = 0)
                 dpsi = (shift + d) * step_deg + np.diff(theta_deg)
-                step = np.maximum(rise, 0.0) + epsilon * np.hypot(dk, dpsi)[:, None]
+                np.add(np.maximum(rise, 0.0), epsilon * np.hypot(dk, dpsi)[:, None], out=target)
             else:  # mean-type: trapezoid of the cost over k (also the tie-break of max): (2 c_dst - rise) / 2 dk
-                step = (c_to - 0.5 * rise) * dk[:, None]
-        return np.where(ok, step, np.inf)
+                np.multiply(c_to - 0.5 * rise, dk[:, None], out=target)
+        target[~ok] = np.inf
+        return bool(ok.any())
 
-    offsets, steps = [], []
+    used = 0  # slots up to the last size with an allowed transition (an empty size between is all inf)
     empty_run = 0
     sizes_per_batch = 2
     with ThreadPoolExecutor(max_workers=min(4, os.cpu_count() or 1)) as pool:
@@ -172,21 +180,20 @@ def transition_steps(grid: RmpGrid, objective: str, epsilon: float = DEFAULT_EPS
             ds = [d for sz in batch for d in ((0,) if sz == 0 else (sz, -sz))]
             results = dict(zip(ds, pool.map(transitions, ds)))
             for sz in batch:
-                any_ok = False
-                for d in ((0,) if sz == 0 else (sz, -sz)):
-                    if results[d] is not None:
-                        offsets.append(d)
-                        steps.append(results[d])
-                        any_ok = True
-                empty_run = 0 if any_ok else empty_run + 1
+                if any(results[d] for d in ((0,) if sz == 0 else (sz, -sz))):
+                    empty_run = 0
+                    used = 2 * sz + 1
+                else:
+                    empty_run += 1
                 if empty_run >= 2:
                     break
             size += sizes_per_batch
-    if not steps:
+    if used == 0:
         raise PlanningError("no valid motion between any two neighbouring k rows of the grid")
-    out = np.stack(steps, axis=1)
-    out[links] = np.inf
-    return np.array(offsets), out
+    steps = all_steps[:used].transpose(1, 0, 2)  # (nk-1, D, na)
+    steps[links] = np.inf
+    offsets = np.array([0] + [d for sz in range(1, (used + 1) // 2) for d in (sz, -sz)])
+    return offsets, steps
 
 
 def _forward(grid: RmpGrid, objective: str, epsilon: float, cost: np.ndarray, offsets: np.ndarray,

@@ -54,7 +54,7 @@ class PlanOptions:
     dalpha_step_deg: float = 1.0
     thresholds: ValidityThresholds = field(default_factory=ValidityThresholds)
     # the state cost is evaluated exactly every this many deg of delta-alpha and interpolated between
-    # (None: the product's -- every grid column on edges, every 6 deg on a toolpath; see evaluate_grid)
+    # (None: the product's -- every grid column on edges, every 12 deg on a toolpath; see evaluate_grid)
     exact_dalpha_step_deg: float | None = None
 
     def __post_init__(self):
