@@ -94,12 +94,13 @@ def _feeds_m_s(plan: Plan, k: np.ndarray) -> np.ndarray:
 
 
 def krl_program(plan: Plan, name: str = "stiffmill", approach_mm: float = 50.0, plunge_m_s: float = 0.001,
-                approximation_mm: float = 0.5, rapid_m_s: float = 0.2) -> tuple[str, str]:
+                approximation_mm: float = 0.5, rapid_m_s: float = 0.2, clearance_mm: float = 2.0) -> tuple[str, str]:
     """(src, dat) texts of the KRL program of a plan.
 
-    A toolpath's links between cutting segments become retract (``approach_mm`` along the tool axis),
-    a LIN at ``rapid_m_s`` to above the next segment's start, and a plunge; programs of more than
-    :data:`MAX_DAT_POINTS` points carry their positions inline in the .src.
+    A toolpath's links between cutting segments become a retract (``approach_mm`` along the tool axis), a
+    LIN at ``rapid_m_s`` (the product's rapid speed) to above the next segment's start, down at that
+    speed to ``clearance_mm`` above it, and a plunge of that clearance at ``plunge_m_s``; programs of more
+    than :data:`MAX_DAT_POINTS` points carry their positions inline in the .src.
     """
     prog = _name(name)
     path, task, opts = plan.path, plan.task, plan.options
@@ -109,9 +110,9 @@ def krl_program(plan: Plan, name: str = "stiffmill", approach_mm: float = 50.0, 
     turn = turn_bits_deg(rad_to_deg(path.q))
     tool_axis = frames[:, :3, 2]
 
-    def above(i: int) -> np.ndarray:
+    def above(i: int, mm: float = approach_mm) -> np.ndarray:
         t = frames[i].copy()
-        t[:3, 3] -= tool_axis[i] * approach_mm
+        t[:3, 3] -= tool_axis[i] * mm
         return t
 
     stop_idx = {i for i in range(1, k.size) if k[i] == k[i - 1]}
@@ -151,8 +152,9 @@ def krl_program(plan: Plan, name: str = "stiffmill", approach_mm: float = 50.0, 
     speed = feeds[min(1, k.size - 1)]
     for i in range(1, k.size):
         if i in link_to:  # leave the part, move above the next cut, plunge
-            src += [f"  LIN {e6pos_text(above(i - 1), status, int(turn[i - 1]))} ; retract",
-                    f"  $VEL.CP = {rapid_m_s:g}", f"  LIN {e6pos_text(above(i), status, int(turn[i]))} ; link",
+            src += [f"  $VEL.CP = {rapid_m_s:g}", f"  LIN {e6pos_text(above(i - 1), status, int(turn[i - 1]))} ; retract",
+                    f"  LIN {e6pos_text(above(i), status, int(turn[i]))} ; link",
+                    f"  LIN {e6pos_text(above(i, clearance_mm), status, int(turn[i]))} ; approach",
                     f"  $VEL.CP = {plunge_m_s:g} ; plunge (m/s)", f"  LIN {pos(i)} ; k {k[i]:g} segment start",
                     f"  $VEL.CP = {feeds[min(i + 1, k.size - 1)]:g} ; programmed feed (m/s)"]
             speed = feeds[min(i + 1, k.size - 1)]

@@ -40,7 +40,8 @@ def program_name(task_path: str | Path) -> str:
 
 def path_time_s(plan: Plan) -> np.ndarray:
     """(N,) time from the start (s) at each sample: the feed's on cuts, the longer of the rapid and what the
-    joints need on a link between toolpath segments; turns in place at corner stops count no time here."""
+    joints need on a link between toolpath segments (as planned: the KRL program's retract, approach and
+    plunge around it add their own time); turns in place at corner stops count no time here."""
     p, prod = plan.path, plan.task.product
     if p.k.size < 2:
         return np.zeros(p.k.size)
@@ -70,7 +71,7 @@ def joints_csv(plan: Plan) -> str:
     rows = buf.getvalue().replace("nan", "").splitlines()
     if toolpath:
         ops = [prod.toolpath.segments[m].operation.replace(",", " ") for m in prod.edge_index(p.k).tolist()]
-        return head + "".join(f"{k:.6g},{row},{op}\n" for k, row, op in zip(p.k.tolist(), rows, ops))
+        return head + "".join(f"{k:.6f},{row},{op}\n" for k, row, op in zip(p.k.tolist(), rows, ops))
     return head + "".join(f"{k:.6g},{row}\n" for k, row in zip(p.k.tolist(), rows))
 
 
@@ -99,7 +100,7 @@ def plan_files(plan: Plan, name: str = "stiffmill", timings: dict | None = None,
     from .krl import krl_program
     from .plots import costmap_png, deviation_png
 
-    src, dat = krl_program(plan, name)
+    src, dat = krl_program(plan, name, rapid_m_s=getattr(plan.task.product, "rapid_m_s", 0.2))
     return {"plan.json": plan_json(plan_to_dict(plan, timings, warnings=warnings)), "joints.csv": joints_csv(plan),
             f"{name}.src": src, f"{name}.dat": dat, "costmap.npz": costmap_npz(plan),
             "costmap.png": costmap_png(plan), "deviation.png": deviation_png(plan)}

@@ -116,7 +116,9 @@ def task_from_toolpath(tp: Toolpath, options: ToolpathOptions = ToolpathOptions(
         rpm = float(o.spindle_rpm)
     elif rpms:
         rpm = max(rpms)
-        notes.append(f"{tp.source}: spindle speed {rpm:g} rpm from the toolpath")
+        notes.append(f"{tp.source}: spindle speed {rpm:g} rpm from the toolpath"
+                     + (f" (it states {len(rpms)}: {', '.join(f'{r:g}' for r in sorted(rpms))}; the highest is used for "
+                        "the whole program)" if len(rpms) > 1 else ""))
     else:
         raise InputError("--spindle-rpm", InputError.NO_VALUE, f"{tp.source} states no spindle speed (SPINDL, S word)")
     directions = {s.spindle_direction for s in tp.segments if s.spindle_direction is not None}
@@ -130,6 +132,9 @@ def task_from_toolpath(tp: Toolpath, options: ToolpathOptions = ToolpathOptions(
                                 tool_diameter_m=d_m,
                                 width_of_cut_m=None if o.width_of_cut_mm is None else float(mm_to_m(o.width_of_cut_mm)),
                                 spindle_direction=directions.pop() if len(directions) == 1 else "cw")
+    if len(directions) > 1:
+        notes.append(f"{tp.source}: the toolpath turns the spindle both ways (M03 and M04); the force model takes "
+                     "M03 (cw) for the whole program")
     process = ProcessModel(cutting, material(o.material))
     resource = load_resource(o.robot, o.tool, None, o.compliance_units)
     product = PathProduct(tp, part_frame(o.part_frame_mm_deg), float(mm_to_m(o.rapid_mm_s)))

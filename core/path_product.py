@@ -38,7 +38,9 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 
 def _transport(z: np.ndarray, x0: np.ndarray) -> np.ndarray:
-    """x_i: x0 carried along the unit axes z (M, 3) by projection onto each plane normal to z_i."""
+    """x_i: x0 carried along the unit axes z (M, 3) by the least rotation that takes each axis to the next
+    (rotation-minimising: no turn about the axis). An axis that flips by 180 deg in one step has no least
+    rotation; the reference then keeps its direction (it is normal to both)."""
     x = np.empty_like(z)
     change = np.ones(len(z), dtype=bool)
     change[1:] = np.any(np.abs(np.diff(z, axis=0)) > 1e-15, axis=1)
@@ -46,15 +48,17 @@ def _transport(z: np.ndarray, x0: np.ndarray) -> np.ndarray:
     cur /= np.linalg.norm(cur)
     starts = np.flatnonzero(change)
     ends = np.append(starts[1:], len(z))
+    prev = z[0]
     for a, b in zip(starts.tolist(), ends.tolist()):  # one step per change of the axis; runs of one axis share x
         za = z[a]
-        p = cur - (cur @ za) * za
-        n = np.linalg.norm(p)
-        if n < 1e-9:  # the axis turned by 90 deg onto the reference within one step: keep the old one
-            p = np.cross(za, np.cross(cur, za))
-            n = np.linalg.norm(p)
-        cur = p / n
+        v = np.cross(prev, za)
+        s2, c = float(v @ v), float(prev @ za)
+        if s2 > 1e-24:  # Rodrigues: R cur = c cur + v x cur + v (v . cur) (1 - c) / |v|^2
+            cur = c * cur + np.cross(v, cur) + v * (float(v @ cur) * (1.0 - c) / s2)
+        p = cur - (cur @ za) * za  # against rounding: exactly normal to the axis
+        cur = p / np.linalg.norm(p)
         x[a:b] = cur
+        prev = za
     return x
 
 
@@ -145,9 +149,10 @@ class PathProduct:
         return i, (k - k0) / (k1 - k0)
 
     def edge_index(self, k) -> np.ndarray:
-        """0-based segment of each k (a link belongs to the segment it leaves)."""
-        i, _ = self._span(self._check_k(k))
-        return self.segment_of_node[i]
+        """0-based segment of each k (inside a link: the segment it leaves; at its end: the next one)."""
+        i, u = self._span(self._check_k(k))
+        return np.where(self.link_spans[i] & (u >= 1.0), self.segment_of_node[np.minimum(i + 1, len(self.k_nodes) - 1)],
+                        self.segment_of_node[i])
 
     def is_link(self, k) -> np.ndarray:
         """True where k lies inside a link between two segments (the tool is off the part)."""
@@ -239,7 +244,8 @@ class PathProduct:
         n = np.maximum(np.ceil((b - a) / step - 1e-9).astype(np.int64), 1)
         seg = np.repeat(np.arange(a.size), n + 1)
         j = np.arange(seg.size) - np.repeat(np.cumsum(n + 1) - (n + 1), n + 1)
-        return a[seg] + (b - a)[seg] * j / n[seg]
+        # a segment's last row exactly at its end (a + (b - a) n / n may round past it, into the link)
+        return np.where(j == n[seg], b[seg], a[seg] + (b - a)[seg] * j / n[seg])
 
     def samples(self, k_rows) -> np.ndarray:
         """The k a plan on the rows ``k_rows`` is evaluated at: the rows and every point of the toolpath."""

@@ -8,6 +8,7 @@ import numpy as np
 
 from stiffmill.adapters.units import deg_to_rad, m_s_to_m_min, m_to_mm, pa_to_n_mm2, rad_to_deg
 from stiffmill.core.cost import CostMap, cost_map
+from stiffmill.core.product import ProductModel
 from stiffmill.core.force import (cutting_speed_m_s, entry_angle_rad, feed_per_tooth_m, mean_chip_thickness_m,
                                   specific_cutting_force_n_m2)
 from stiffmill.core.task import MillingTask
@@ -74,6 +75,15 @@ def _force_line(p) -> str:
             f"cross-feed {f[1]:.1f}, axial {f[2]:.1f} N")
 
 
+def _product_line(task: MillingTask) -> str:
+    prod = task.product
+    if isinstance(prod, ProductModel):
+        return f"{prod.n} edges, l = {prod.l:g}, k in [0, {prod.k_max:g}]"
+    tp = prod.toolpath
+    return (f"toolpath {tp.source}: {tp.points} points in {prod.n} cutting segments, {len(tp.operations)} operations, "
+            f"k (path length along the cut) in [0, {prod.k_max:g}] mm")
+
+
 def format_summary(task: MillingTask, configuration: int, s: CostMapSummary) -> str:
     """A short human-readable report of the task's process force and its state-cost map."""
     p = task.process
@@ -81,7 +91,7 @@ def format_summary(task: MillingTask, configuration: int, s: CostMapSummary) -> 
     res = task.resource
     lines = [
         f"task: {task.name or '(unnamed)'}",
-        f"  product: {task.product.n} edges, l = {task.product.l:g}, k in [0, {task.product.k_max:g}]",
+        f"  product: {_product_line(task)}",
         f"  process: {p.material.name} (kc1.1 {p.material.kc1_1_n_mm2:g} N/mm^2, mc {p.material.mc:g}), "
         f"n {c.spindle_speed_rpm:g} 1/min, V_f {m_to_mm(c.feed_rate_m_s):g} mm/s, a_p {m_to_mm(c.depth_of_cut_m):g} mm, "
         f"a_e {m_to_mm(c.width_of_cut_m):g} mm, d {m_to_mm(c.tool_diameter_m):g} mm, z {c.teeth}",

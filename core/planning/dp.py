@@ -281,6 +281,8 @@ def _link_relax(grid: RmpGrid, i: int, value: np.ndarray, second: np.ndarray, co
     with np.errstate(invalid="ignore"):
         if objective == "mechanical-work":
             dpsi = np.degrees(grid.dalpha[None, :na] - grid.dalpha[:na, None])
+            if grid.circular:  # the heading change the short way round, as the evaluation counts it
+                dpsi = (dpsi + 180.0) % 360.0 - 180.0
             step = np.maximum(c1 - c0, 0.0) + epsilon * np.hypot(dk, dpsi)
         else:
             step = 0.5 * (c0 + c1) * dk

@@ -9,7 +9,7 @@ from .._checks import finite_scalar
 from ..cost import StateStatus, state_cost
 from ..errors import InputError, PlanningError
 from .objectives import STATE_COST_OF, check_objective
-from .rmp import RmpSpace, Validity, state_validity
+from .rmp import TURNABLE_JOINTS, RmpSpace, Validity, state_validity
 
 __all__ = ["RmpGrid", "evaluate_grid", "invalid_k_ranges", "start_goal_columns"]
 
@@ -141,7 +141,8 @@ def _refine(every: int, circular: bool, cost, dev_product, q, validity, process)
         """Catmull-Rom where the four neighbours are finite, linear where only the two are."""
         out = np.empty((nk, n_fine) + v.shape[2:], dtype=v.dtype)
         p0, p1, p2, p3 = neighbours(v)
-        for r in range(every):
+        out[:, 0:-1:every] = p1  # the exact columns themselves (0 * nan of an invalid neighbour is nan)
+        for r in range(1, every):
             u = r / every
             w0, w1, w2, w3 = (-u + 2 * u * u - u ** 3) / 2, (2 - 5 * u * u + 3 * u ** 3) / 2, \
                 (u + 4 * u * u - 3 * u ** 3) / 2, (-u * u + u ** 3) / 2
@@ -154,13 +155,15 @@ def _refine(every: int, circular: bool, cost, dev_product, q, validity, process)
         return out
 
     def linear_angles(v):
-        """Linear, A4 and A6 the short way round (their values may leave (-pi, pi]; differences wrap), in
+        """Linear, the joints that turn whole turns the short way round (values may leave (-pi, pi]), in
         single precision: the motion checks of the DP use them so (0.5 urad against steps of ~0.02 rad)."""
         out = np.empty((nk, n_fine, 6), dtype=np.float32)
         p1, p2 = v[:, :-1], v[:, 1:]
         d = p2 - p1
-        d[..., 3::2] -= (2 * np.pi) * np.rint(d[..., 3::2] / (2 * np.pi))
-        for r in range(every):
+        turn = TURNABLE_JOINTS
+        d[..., turn] -= (2 * np.pi) * np.rint(d[..., turn] / (2 * np.pi))
+        out[:, 0:-1:every] = p1
+        for r in range(1, every):
             out[:, r:-1:every] = p1 + (r / every) * d
         out[:, -1] = v[:, -1]
         return out
@@ -220,5 +223,6 @@ def start_goal_columns(grid: RmpGrid, objective: str = "mechanical-work") -> tup
         if not grid.valid[row].any():
             raise PlanningError(f"no valid state at the {name}; k ranges with no valid state: {describe_ranges(grid)}",
                                 invalid_k_ranges(grid))
-    c = np.where(grid.valid, grid.state_cost_of(objective), np.inf)
+    c = grid.state_cost_of(objective)
+    c = np.where(grid.valid & np.isfinite(c), c, np.inf)
     return int(np.argmin(c[0])), int(np.argmin(c[-1]))

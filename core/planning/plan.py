@@ -262,10 +262,12 @@ def on_samples(space: RmpSpace, k: np.ndarray, dalpha: np.ndarray) -> tuple[np.n
     ks = space.task.product.samples(k)
     if ks.size == k.size and np.array_equal(ks, k):
         return k, dalpha
-    da = np.interp(ks, k, np.unwrap(dalpha))
     lo, hi = space.bounds[1]
-    if hi - lo >= 2 * np.pi - 1e-9:
+    if hi - lo >= 2 * np.pi - 1e-9:  # a full turn: the short way round, wrapped back into the range
+        da = np.interp(ks, k, np.unwrap(dalpha))
         da = lo + np.mod(da - lo, 2 * np.pi)
+    else:  # a range: as it is (a link may re-orient by more than half a turn within it)
+        da = np.interp(ks, k, dalpha)
     return ks, np.clip(da, lo, hi)
 
 

@@ -111,7 +111,7 @@ def test_links_between_segments_take_no_k_and_the_rapids_time():
     link_s = prod.seconds_per_k([50 + LINK_K_MM])[0] * LINK_K_MM
     assert link_s == pytest.approx(0.030 / DEFAULT_RAPID_M_S)
     assert prod.seconds_per_k([75.0])[0] == pytest.approx(1e-3 / 0.005)
-    assert prod.edge_index([25.0, 50.0, 75.0]).tolist() == [0, 0, 1]
+    assert prod.edge_index([25.0, 50.0, 50 + LINK_K_MM, 75.0]).tolist() == [0, 0, 1, 1]  # a segment's first point is its own
     rows = prod.k_grid(10.0)
     assert rows.tolist() == pytest.approx([0, 10, 20, 30, 40, 50, 50 + LINK_K_MM, 60, 70, 80, 90, 100])
 
@@ -152,3 +152,53 @@ def test_a_cut_along_the_tool_axis_is_refused_with_its_line():
     seg = _segment([[0, 0, 0], [0.01, 0, 0], [0.01, 0, -0.01]], first_line=7)
     with pytest.raises(InputError, match=r"t.cl:9 .*moves along the tool axis"):
         PathProduct(Toolpath((seg,), "t.cl"))
+
+
+def test_the_reference_survives_an_axis_that_turns_onto_it():
+    """A top-face cut along x, then a side wall with the tool along x (3+2): the reference is carried by
+    the least rotation that takes one axis to the other, and stays a unit vector normal to the axis."""
+    a = _segment([[0, 0, 0], [0.05, 0, 0]])
+    b = _segment([[0.06, -0.02, -0.01], [0.06, 0.03, -0.01]], dirs=(1.0, 0.0, 0.0), first_line=5)
+    prod = PathProduct(Toolpath((a, b), "t.cl"))
+    x = prod.x_ref
+    assert np.all(np.isfinite(x))
+    np.testing.assert_allclose(np.linalg.norm(x, axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(np.einsum("ij,ij->i", x, prod.tool_dirs), 0.0, atol=1e-12)
+    # the least rotation from -z to +x (about y) takes the reference +x to +z
+    np.testing.assert_allclose(x[-1], [0, 0, 1], atol=1e-12)
+
+
+def test_interpolated_columns_keep_the_exact_ones(square):
+    """Evaluated exactly every 6 deg and interpolated: at the exact columns the grid is the exact grid, also
+    beside invalid states (configuration 1 of the square has some)."""
+    from stiffmill.core.planning.grid import evaluate_grid
+
+    space = RmpSpace(square.task, 1, ValidityThresholds())
+    exact = evaluate_grid(space, 4.0, 1.0)
+    coarse = evaluate_grid(space, 4.0, 1.0, exact_dalpha_step_deg=6.0)
+    cols = np.arange(0, exact.dalpha.size, 6)
+    assert (~exact.valid).any() and exact.valid.any()
+    np.testing.assert_array_equal(coarse.validity[:, cols], exact.validity[:, cols])
+    np.testing.assert_allclose(coarse.cost_mm[:, cols], exact.cost_mm[:, cols], rtol=1e-12)
+    ok = exact.valid[:, cols]
+    np.testing.assert_allclose(coarse.q[:, cols][ok], exact.q[:, cols][ok], atol=1e-6)  # single precision
+    between = coarse.valid & exact.valid
+    assert np.nanmax(np.abs(coarse.cost_mm - exact.cost_mm)[between] / exact.cost_mm[between]) < 2e-3
+
+
+def test_a_plan_keeps_a_re_orientation_at_a_link_within_a_range(square):
+    """delta-alpha limited to +-150 deg: a link from -140 to +140 deg is kept as planned (not unwrapped
+    out of the range and clipped)."""
+    from stiffmill.core.planning.plan import on_samples
+    from stiffmill.core.process import FrameConstraint
+
+    a = _segment([[1.25, -0.04, 0.099], [1.30, -0.04, 0.099]])
+    b = _segment([[1.25, 0.04, 0.099], [1.30, 0.04, 0.099]], first_line=5)
+    fc = replace(square.task.process.frame_constraints, A=FrameConstraint("A", "Range", 0.0, -np.radians(150), np.radians(150)))
+    task = replace(square.task, product=PathProduct(Toolpath((a, b), "t.cl")),
+                   process=replace(square.task.process, frame_constraints=fc))
+    space = RmpSpace(task, 2, ValidityThresholds())
+    k = task.product.k_grid(25.0)
+    da = np.radians([-140, -140, -140, 140, 140, 140])
+    ks, das = on_samples(space, k, da)
+    np.testing.assert_allclose(das[np.searchsorted(ks, k)], da, atol=1e-12)
