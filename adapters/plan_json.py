@@ -162,6 +162,16 @@ def plan_to_dict(plan: Plan, timings: dict | None = None, warnings: list[str] | 
         "baseline_path": _path_arrays(plan.baseline),
         "warnings": list(warnings or []),
     }
+    if task.segment_processes:  # a toolpath: each operation's own cutting parameters and force
+        seen: dict = {}
+        for seg, proc in zip(task.product.toolpath.segments, task.segment_processes):
+            c = proc.cutting
+            seen.setdefault(seg.operation, {
+                "name": seg.operation, "tool_diameter_mm": float(m_to_mm(c.tool_diameter_m)),
+                "feed_rate_mm_s": float(m_to_mm(c.feed_rate_m_s)), "spindle_speed_rpm": c.spindle_speed_rpm,
+                "process_force_n_magnitude": proc.force_magnitude_n,
+                "process_force_product_n": np.round(proc.force_product_n, 9).tolist()})
+        doc["task"]["operations"] = list(seen.values())
     if plan.baselines.get("constant_heading") is not None:
         doc["constant_heading_path"] = _path_arrays(plan.baselines["constant_heading"])
     return doc

@@ -6,13 +6,15 @@ comes from :class:`ToolpathOptions` (the command line's ``--depth-mm`` ..., an A
 request's options). Nothing is guessed: a quantity neither the file nor the options give is an error
 naming the option.
 
-Stated simplification: one set of cutting parameters for the whole program (constant engagement); the
-feed in it, which sets the feed per tooth of the force model, is the programmed feed over most of the
-cut length (the length-weighted median), recorded in the task's notes.
+Each operation has its own process: its cutter (TLDATA, CUTTER, T word; ``tool_diameter_mm`` overrides),
+its spindle speed, and its feed -- the programmed feed over most of its cut length (the length-weighted
+median), which sets the feed per tooth of the force model. Stated simplification: the depth and width of
+cut, the teeth and the material are the same for all (constant engagement per operation). The task's
+``process`` is the operation that cuts most of the length; what was taken from where is in the notes.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -93,57 +95,54 @@ def task_from_toolpath(tp: Toolpath, options: ToolpathOptions = ToolpathOptions(
                          "the depth of cut and the teeth): give them as options or in a process file (--process)")
     if o.robot not in bundled_robots() and not Path(o.robot).is_dir():
         raise InputError("--robot", o.robot, f"is no bundled robot ({', '.join(bundled_robots())}) nor a robot folder")
-    diameters = {s.tool.diameter_m for s in tp.segments if s.tool is not None and s.tool.diameter_m is not None}
-    if o.tool_diameter_mm is not None:
-        d_m = float(mm_to_m(o.tool_diameter_mm))
-    elif len(diameters) == 1:
-        d_m = diameters.pop()
-        notes.append(f"{tp.source}: tool diameter {m_to_mm(d_m):g} mm from the toolpath")
-    elif diameters:  # several cutters: the one that cuts most of the length
-        by_d: dict = {}
-        for s in tp.segments:
-            if s.tool is not None and s.tool.diameter_m is not None:
-                by_d[s.tool.diameter_m] = by_d.get(s.tool.diameter_m, 0.0) + s.length_m
-        d_m = max(by_d, key=by_d.get)
-        notes.append(f"{tp.source}: {len(by_d)} cutters ({', '.join(f'{m_to_mm(d):g}' for d in sorted(by_d))} mm); the "
-                     f"process force is that of the {m_to_mm(d_m):g} mm one, which cuts most of the length (one "
-                     "process for the whole program)")
-    else:
-        raise InputError("--tool-diameter-mm", InputError.NO_VALUE, f"{tp.source} states no cutter (TLDATA, CUTTER, "
-                                                                    "T word): give the tool diameter")
-    rpms = {s.spindle_rpm for s in tp.segments if s.spindle_rpm is not None}
-    if o.spindle_rpm is not None:
-        rpm = float(o.spindle_rpm)
-    elif rpms:
-        rpm = max(rpms)
-        notes.append(f"{tp.source}: spindle speed {rpm:g} rpm from the toolpath"
-                     + (f" (it states {len(rpms)}: {', '.join(f'{r:g}' for r in sorted(rpms))}; the highest is used for "
-                        "the whole program)" if len(rpms) > 1 else ""))
-    else:
-        raise InputError("--spindle-rpm", InputError.NO_VALUE, f"{tp.source} states no spindle speed (SPINDL, S word)")
-    directions = {s.spindle_direction for s in tp.segments if s.spindle_direction is not None}
-    feed = cut_feed(tp)
-    notes.append(f"{tp.source}: one process for the whole program: feed {m_to_mm(feed):g} mm/s (the programmed "
-                 f"feed over most of the cut length), depth {o.depth_of_cut_mm:g} mm, "
+    mat = material(o.material)
+    rpm_all = {s.spindle_rpm for s in tp.segments if s.spindle_rpm is not None}
+    dirs_all = {s.spindle_direction for s in tp.segments if s.spindle_direction is not None}
+    if len(dirs_all) > 1:
+        notes.append(f"{tp.source}: the toolpath turns the spindle both ways (M03 and M04); each operation's force "
+                     "takes its own")
+    processes: dict = {}  # operation -> its ProcessModel
+    length: dict = {}
+    for op in tp.operations:
+        segs = [s for s in tp.segments if s.operation == op]
+        length[op] = sum(s.length_m for s in segs)
+        stated_d = [s.tool.diameter_m for s in segs if s.tool is not None and s.tool.diameter_m is not None]
+        d_m = float(mm_to_m(o.tool_diameter_mm)) if o.tool_diameter_mm is not None else \
+            (stated_d[0] if stated_d else None)
+        if d_m is None:  # this operation states no cutter: the program's most used one
+            by_d: dict = {}
+            for s in tp.segments:
+                if s.tool is not None and s.tool.diameter_m is not None:
+                    by_d[s.tool.diameter_m] = by_d.get(s.tool.diameter_m, 0.0) + s.length_m
+            d_m = max(by_d, key=by_d.get)
+        rpms = [s.spindle_rpm for s in segs if s.spindle_rpm is not None]
+        rpm = float(o.spindle_rpm) if o.spindle_rpm is not None else (max(rpms) if rpms else max(rpm_all))
+        dirs = [s.spindle_direction for s in segs if s.spindle_direction is not None]
+        cutting = CuttingParameters(
+            spindle_speed_rpm=rpm, feed_rate_m_s=cut_feed(Toolpath(tuple(segs), tp.source, tp.length_unit)),
+            depth_of_cut_m=float(mm_to_m(o.depth_of_cut_mm)), teeth=o.teeth, tool_diameter_m=d_m,
+            width_of_cut_m=None if o.width_of_cut_mm is None else float(mm_to_m(o.width_of_cut_mm)),
+            spindle_direction=dirs[0] if dirs else "cw")
+        processes[op] = ProcessModel(cutting, mat)
+        c = cutting
+        notes.append(f"{tp.source}: operation {op!r}: tool {m_to_mm(c.tool_diameter_m):g} mm, feed "
+                     f"{m_to_mm(c.feed_rate_m_s):g} mm/s (the programmed feed over most of its cut), {rpm:g} rpm, "
+                     f"process force {processes[op].force_magnitude_n:.0f} N")
+    main = max(length, key=length.get)
+    process = processes[main]
+    notes.append(f"{tp.source}: each operation with its own tool, feed and spindle; depth {o.depth_of_cut_mm:g} mm, "
                  + (f"width {o.width_of_cut_mm:g} mm" if o.width_of_cut_mm is not None else "full slot")
-                 + f", {o.teeth} teeth, {o.material}")
-    cutting = CuttingParameters(spindle_speed_rpm=rpm, feed_rate_m_s=feed,
-                                depth_of_cut_m=float(mm_to_m(o.depth_of_cut_mm)), teeth=o.teeth,
-                                tool_diameter_m=d_m,
-                                width_of_cut_m=None if o.width_of_cut_mm is None else float(mm_to_m(o.width_of_cut_mm)),
-                                spindle_direction=directions.pop() if len(directions) == 1 else "cw")
-    if len(directions) > 1:
-        notes.append(f"{tp.source}: the toolpath turns the spindle both ways (M03 and M04); the force model takes "
-                     "M03 (cw) for the whole program")
-    process = ProcessModel(cutting, material(o.material))
+                 + f", {o.teeth} teeth, {o.material} for all (constant engagement per operation)")
     resource = load_resource(o.robot, o.tool, None, o.compliance_units)
     product = PathProduct(tp, part_frame(o.part_frame_mm_deg), float(mm_to_m(o.rapid_mm_s)))
-    task = MillingTask(product, process, resource, name or tp.source, 2 if o.configuration is None else o.configuration)
+    per_segment = tuple(processes[s.operation] for s in tp.segments)
+    task = MillingTask(product, process, resource, name or tp.source, 2 if o.configuration is None else o.configuration,
+                       per_segment)
     if o.configuration is None:  # the toolpath states none: the branch valid along the program, of least cost
         from stiffmill.core.planning.configuration import choose_configuration
 
         choice = choose_configuration(task)
-        task = MillingTask(product, process, resource, task.name, choice.configuration)
+        task = replace(task, configuration=choice.configuration)
         notes.append(f"{tp.source}: {choice.describe()}")
     return LoadedTask(task, tp.source, notes)
 

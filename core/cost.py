@@ -207,7 +207,8 @@ def _state_cost_flat(task: MillingTask, k: np.ndarray, da: np.ndarray, configura
     # the process force is given in the feed frame (feed, cross-feed, tool axis); on an edge that is the
     # product frame, on a toolpath the frame of the path tangent (none inside the links between cuts)
     r_feed = task.product.feed_rotation(k)
-    force_base = (task.process.force_world(r_feed) * task.product.cutting(k)[:, None]) @ r_world_base.T
+    f_feed = task.force_feed_n(k) * task.product.cutting(k)[:, None]
+    force_base = np.einsum("nij,nj->ni", r_feed, f_feed) @ r_world_base.T
 
     idx = np.flatnonzero(in_limits)
     split = DeviationParts(nan3.copy(), nan3.copy(), nan3.copy()) if parts else None

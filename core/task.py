@@ -29,6 +29,9 @@ class MillingTask:
     resource: Resource
     name: str = ""
     configuration: int = 2
+    #: a toolpath's process per cutting segment (its operation's cutting parameters: tool, feed, spindle);
+    #: empty: ``process`` everywhere. ``process`` is then the one that cuts most of the length.
+    segment_processes: tuple = ()
 
     def __post_init__(self):
         c = self.configuration
@@ -38,3 +41,17 @@ class MillingTask:
         for attr, cls in (("product", (ProductModel, PathProduct)), ("process", (ProcessModel,)), ("resource", (Resource,))):
             if not isinstance(getattr(self, attr), cls):
                 raise InputError(f"task.{attr}", getattr(self, attr), f"must be a {' or '.join(c.__name__ for c in cls)}")
+        seg = tuple(self.segment_processes)
+        if seg and (len(seg) != self.product.n or not all(isinstance(p, ProcessModel) for p in seg)):
+            raise InputError("task.segment_processes", f"<{len(seg)} items>",
+                             f"must be one ProcessModel per segment of the product ({self.product.n})")
+        object.__setattr__(self, "segment_processes", seg)
+
+    def force_feed_n(self, k) -> np.ndarray:
+        """The process force (N) in the feed frame (feed, cross-feed, tool axis) at each k: (...) -> (..., 3);
+        the process of k's segment where the task has one per segment."""
+        k = np.asarray(k, dtype=float)
+        if not self.segment_processes:
+            return np.broadcast_to(self.process.force_world(np.eye(3)), k.shape + (3,))
+        table = np.stack([p.force_world(np.eye(3)) for p in self.segment_processes])
+        return table[self.product.edge_index(k)]

@@ -145,3 +145,50 @@ def test_the_configuration_is_chosen_over_the_eight_branches(rect):
     assert chosen in means and means[chosen] <= min(means.values()) * 1.02, (chosen, means)
     forced = load_toolpath_task(rect, _options(configuration=2))
     assert forced.task.configuration == 2 and not any("IK branches" in w for w in forced.warnings)
+
+
+CL_TWO_TOOLS = """UNITS/MM
+TOOL PATH/ROUGH,TOOL,D16
+TLDATA/MILL,16.0000,0.0000,50.0000,0.0000,0.0000
+SPINDL/RPM,4000,CLW
+FEDRAT/MMPM,800
+GOTO/0,0,0
+GOTO/60,0,0
+GOTO/60,30,0
+END-OF-PATH
+TOOL PATH/FINISH,TOOL,D6
+TLDATA/MILL,6.0000,0.0000,30.0000,0.0000,0.0000
+SPINDL/RPM,9000,CLW
+RAPID
+GOTO/0,40,10
+RAPID
+GOTO/0,40,0
+FEDRAT/MMPM,300
+GOTO/60,40,0
+GOTO/60,50,0
+END-OF-PATH
+"""
+
+
+def test_each_operation_cuts_with_its_own_tool_feed_and_spindle(tmp_path):
+    """Two operations with a 16 and a 6 mm cutter: each segment's force is its operation's process, and a
+    state there costs what it costs in a task of that process alone."""
+    from dataclasses import replace
+
+    from stiffmill.core.cost import state_cost
+
+    p = tmp_path / "two.cl"
+    p.write_text(CL_TWO_TOOLS)
+    tf = load_toolpath_task(p, _options(tool_diameter_mm=None, configuration=2))
+    task = tf.task
+    rough, finish = task.segment_processes[0], task.segment_processes[-1]
+    assert (rough.cutting.tool_diameter_m, finish.cutting.tool_diameter_m) == pytest.approx((0.016, 0.006))
+    assert (rough.cutting.feed_rate_m_s, finish.cutting.feed_rate_m_s) == pytest.approx((800 / 60e3, 300 / 60e3))
+    assert (rough.cutting.spindle_speed_rpm, finish.cutting.spindle_speed_rpm) == (4000, 9000)
+    assert task.process is rough  # the one that cuts most of the length (90 mm against 70 mm)
+    k_finish = task.product.segment_k[-1].mean()
+    both = state_cost(task, [k_finish, 10.0], [0.3, 0.3], 2)
+    alone = state_cost(replace(task, process=finish, segment_processes=()), [k_finish], [0.3], 2)
+    np.testing.assert_allclose(both.cost_m[0], alone.cost_m[0], rtol=1e-12)
+    assert abs(both.cost_m[0] - state_cost(replace(task, segment_processes=()), [k_finish], [0.3], 2).cost_m[0]) > 1e-7
+    assert any("operation 'FINISH': tool 6 mm" in w for w in tf.warnings)
