@@ -34,6 +34,16 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
+def _thin(x, *ys, most: int = 4000):
+    """Every n-th sample of long lines (a toolpath's tens of thousands) for a picture ~1100 px wide;
+    the last one kept. Short lines are returned whole."""
+    x = np.asarray(x, dtype=float)
+    if x.size <= most:
+        return (x, *(np.asarray(y) for y in ys))
+    idx = np.unique(np.append(np.arange(0, x.size, int(np.ceil(x.size / most))), x.size - 1))
+    return (x[idx], *(np.asarray(y)[idx] for y in ys))
+
+
 def _wrap_breaks(k, a_deg):
     """Insert gaps where delta-alpha wraps around +-180 so lines do not cross the picture."""
     k, a = np.asarray(k, dtype=float), np.asarray(a_deg, dtype=float)
@@ -82,7 +92,7 @@ def costmap_png(plan: Plan) -> bytes:
                       else "best heading per operation"))
     paths.append((plan.path, dict(color="red", lw=1.6), f"planned ({plan.options.planner}, {plan.options.objective})"))
     for path, style, label in paths:
-        ax.plot(*_wrap_breaks(path.k, rad_to_deg(path.dalpha)), label=label, **style)
+        ax.plot(*_wrap_breaks(*_thin(path.k, rad_to_deg(path.dalpha))), label=label, **style)
     _corners(ax, plan)
     ax.set_xlabel(_k_label(plan))
     ax.set_ylabel("delta-alpha (deg)")
@@ -101,8 +111,8 @@ def deviation_png(plan: Plan) -> bytes:
     ref_name, ref = _reference(plan)
     pd, rd = m_to_mm(path.deviation_product_m), m_to_mm(ref.deviation_product_m)
     for j, (name, color) in enumerate((("feed", "tab:green"), ("contour", "tab:red"), ("depth", "tab:blue"))):
-        ax.plot(path.k, pd[:, j], color=color, label=f"{name} planned")
-        ax.plot(ref.k, rd[:, j], color=color, ls=":", lw=1, label=f"{name} {ref_name}")
+        ax.plot(*_thin(path.k, pd[:, j]), color=color, label=f"{name} planned")
+        ax.plot(*_thin(ref.k, rd[:, j]), color=color, ls=":", lw=1, label=f"{name} {ref_name}")
     _corners(ax, plan)
     ax.set_ylabel("TCP deviation (mm, part frame)")
     ax.set_title(f"|dx|: planned max {path.max_deviation_mm:.3f} mm, mean {path.mean_deviation_mm:.3f} mm; "
@@ -110,8 +120,8 @@ def deviation_png(plan: Plan) -> bytes:
     ax.legend(ncol=3, fontsize=8)
     ax.grid(alpha=0.3)
     for name, color in (("offset", "0.5"), ("weight", "tab:purple"), ("process", "tab:orange")):
-        bx.plot(path.k, path.measure_mm(name), color=color, label=f"{name} part, planned")
-    bx.plot(ref.k, ref.measure_mm("process"), color="tab:orange", ls=":", lw=1, label=f"process part, {ref_name}")
+        bx.plot(*_thin(path.k, path.measure_mm(name)), color=color, label=f"{name} part, planned")
+    bx.plot(*_thin(ref.k, ref.measure_mm("process")), color="tab:orange", ls=":", lw=1, label=f"process part, {ref_name}")
     _corners(bx, plan)
     bx.set_xlabel(_k_label(plan))
     bx.set_ylabel("|part of dx| (mm)")
