@@ -1,7 +1,7 @@
 """The milling task: product, process and resource together (the seed's PPR model)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -32,6 +32,7 @@ class MillingTask:
     #: a toolpath's process per cutting segment (its operation's cutting parameters: tool, feed, spindle);
     #: empty: ``process`` everywhere. ``process`` is then the one that cuts most of the length.
     segment_processes: tuple = ()
+    _segment_forces_n: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         c = self.configuration
@@ -46,12 +47,14 @@ class MillingTask:
             raise InputError("task.segment_processes", f"<{len(seg)} items>",
                              f"must be one ProcessModel per segment of the product ({self.product.n})")
         object.__setattr__(self, "segment_processes", seg)
+        # the force of each segment's process in its feed frame, once (the state cost asks per chunk)
+        object.__setattr__(self, "_segment_forces_n",
+                           np.stack([p.force_world(np.eye(3)) for p in seg]) if seg else None)
 
     def force_feed_n(self, k) -> np.ndarray:
         """The process force (N) in the feed frame (feed, cross-feed, tool axis) at each k: (...) -> (..., 3);
         the process of k's segment where the task has one per segment."""
         k = np.asarray(k, dtype=float)
-        if not self.segment_processes:
+        if self._segment_forces_n is None:
             return np.broadcast_to(self.process.force_world(np.eye(3)), k.shape + (3,))
-        table = np.stack([p.force_world(np.eye(3)) for p in self.segment_processes])
-        return table[self.product.edge_index(k)]
+        return self._segment_forces_n[self.product.edge_index(k)]

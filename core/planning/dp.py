@@ -127,23 +127,37 @@ def transition_steps(grid: RmpGrid, objective: str, epsilon: float = DEFAULT_EPS
     limit = (v[None, :] * dt[:, None]).astype(np.float32)  # (nk-1, 6) largest joint change per row
     corner_rows = np.flatnonzero(shift != 0)
 
-    def padded(a: np.ndarray, fill: float) -> np.ndarray:
-        """Rows of ``a`` with a copy (circular) or ``fill`` on both sides, for shifting by slicing."""
-        side = a if circular else np.full_like(a, fill)
-        return np.concatenate([side, a, side], axis=1)
+    w = max(bound, 1)  # the widest column change tried: the padding each side needs
 
-    def minus_shifted(target: np.ndarray, p: np.ndarray, d: int) -> np.ndarray:
-        """target[i, j] - a[i, j - shift_i - d], with ``p = padded(a)``: a slice, fixed up at the corner rows."""
+    def padded(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(``a`` with ``w`` columns on both sides -- its own far columns (circular) or nan --, ``a``), for
+        shifting the rows by slicing."""
+        if circular:
+            return np.concatenate([a[:, na - w:], a, a[:, :w]], axis=1), a
+        side = np.full((a.shape[0], w), np.nan, dtype=a.dtype)
+        return np.concatenate([side, a, side], axis=1), a
+
+    def shifted_row(a_row: np.ndarray, e: int) -> np.ndarray:
+        """a_row[j - e] (wrapped, or nan outside) for any e: the corner rows' larger shifts."""
+        if circular:
+            return np.roll(a_row, e)
+        out = np.full_like(a_row, np.nan)
+        if -na < e < na:
+            out[max(e, 0):na + min(e, 0)] = a_row[max(-e, 0):na - max(e, 0)]
+        return out
+
+    def minus_shifted(target: np.ndarray, pa: tuple, d: int) -> np.ndarray:
+        """target[i, j] - a[i, j - shift_i - d], with ``pa = padded(a)``: a slice, fixed up at the corner rows."""
+        p, a = pa
         with np.errstate(invalid="ignore"):
-            out = target - p[:, na - d:2 * na - d]
+            out = target - p[:, w - d:w - d + na]
             for r in corner_rows:
-                e = int(shift[r]) + d
-                out[r] = target[r] - (p[r, na - e:2 * na - e] if -na < e < na else np.nan)
+                out[r] = target[r] - shifted_row(a[r], int(shift[r]) + d)
         return out
 
     c_to = cost[1:]
-    c_pad = padded(cost[:-1], np.nan)
-    q_pad = [padded(qj[:-1], np.nan) for qj in q_joint]
+    c_pad = padded(cost[:-1])
+    q_pad = [padded(qj[:-1]) for qj in q_joint]
 
     # the step costs of every column change d, written in place: slot 0 is d = 0, then +1, -1, +2, -2, ...
     # slot-major, so that only the slots used are ever touched (the allocation is for the sound bound)
