@@ -44,21 +44,25 @@ def _transport(z: np.ndarray, x0: np.ndarray) -> np.ndarray:
     x = np.empty_like(z)
     change = np.ones(len(z), dtype=bool)
     change[1:] = np.any(np.abs(np.diff(z, axis=0)) > 1e-15, axis=1)
-    cur = x0 - (x0 @ z[0]) * z[0]
-    cur /= np.linalg.norm(cur)
+    c0 = x0 - (x0 @ z[0]) * z[0]
+    cx, cy, cz = (c0 / np.linalg.norm(c0)).tolist()
     starts = np.flatnonzero(change)
     ends = np.append(starts[1:], len(z))
-    prev = z[0]
-    for a, b in zip(starts.tolist(), ends.tolist()):  # one step per change of the axis; runs of one axis share x
-        za = z[a]
-        v = np.cross(prev, za)
-        s2, c = float(v @ v), float(prev @ za)
+    px, py, pz = z[0].tolist()
+    # a sequential carry over thousands of 3-vectors: plain floats, numpy's per-call cost would dominate
+    for a, b, (zx, zy, zz) in zip(starts.tolist(), ends.tolist(), z[starts].tolist()):
+        vx, vy, vz = py * zz - pz * zy, pz * zx - px * zz, px * zy - py * zx  # prev x next
+        s2, c = vx * vx + vy * vy + vz * vz, px * zx + py * zy + pz * zz
         if s2 > 1e-24:  # Rodrigues: R cur = c cur + v x cur + v (v . cur) (1 - c) / |v|^2
-            cur = c * cur + np.cross(v, cur) + v * (float(v @ cur) * (1.0 - c) / s2)
-        p = cur - (cur @ za) * za  # against rounding: exactly normal to the axis
-        cur = p / np.linalg.norm(p)
-        x[a:b] = cur
-        prev = za
+            f = (vx * cx + vy * cy + vz * cz) * (1.0 - c) / s2
+            cx, cy, cz = (c * cx + (vy * cz - vz * cy) + vx * f, c * cy + (vz * cx - vx * cz) + vy * f,
+                          c * cz + (vx * cy - vy * cx) + vz * f)
+        d = cx * zx + cy * zy + cz * zz  # against rounding: exactly normal to the axis
+        cx, cy, cz = cx - d * zx, cy - d * zy, cz - d * zz
+        n = (cx * cx + cy * cy + cz * cz) ** 0.5
+        cx, cy, cz = cx / n, cy / n, cz / n
+        x[a:b] = (cx, cy, cz)
+        px, py, pz = zx, zy, zz
     return x
 
 
