@@ -31,7 +31,8 @@ from .resource_files import bundled_robots, load_resource
 from .task_files import LoadedTask
 from .units import deg_to_rad, m_to_mm, mm_to_m
 
-__all__ = ["ToolpathOptions", "task_from_toolpath", "load_toolpath_task", "part_frame", "cut_feed"]
+__all__ = ["ToolpathOptions", "task_from_toolpath", "load_toolpath_task", "part_frame", "cut_feed",
+           "operation_processes"]
 
 
 @dataclass(frozen=True)
@@ -79,6 +80,53 @@ def cut_feed(tp: Toolpath) -> float:
     return float(f[order][np.searchsorted(c, 0.5 * c[-1])])
 
 
+def operation_processes(tp: Toolpath, base: ProcessModel, fixed=frozenset()) -> tuple[tuple, ProcessModel, list[str]]:
+    """Each operation's process: ``base`` with the operation's own cutter (the first TLDATA/CUTTER diameter
+    it states; else the program's most used one), spindle speed and direction where it states them, and
+    its feed -- the programmed feed over most of its cut length. Fields named in ``fixed``
+    (``tool_diameter_m``, ``spindle_speed_rpm``, ``spindle_direction``: given by the user) keep ``base``'s.
+
+    Returns (a process per segment, the process of the operation that cuts most of the length, notes).
+    """
+    by_d: dict = {}
+    for s in tp.segments:
+        if s.tool is not None and s.tool.diameter_m is not None:
+            by_d[s.tool.diameter_m] = by_d.get(s.tool.diameter_m, 0.0) + s.length_m
+    most_used = max(by_d, key=by_d.get) if by_d else None
+    dirs_all = {s.spindle_direction for s in tp.segments if s.spindle_direction is not None}
+    notes = []
+    if len(dirs_all) > 1 and "spindle_direction" not in fixed:
+        notes.append(f"{tp.source}: the toolpath turns the spindle both ways (M03 and M04); each operation's force "
+                     "takes its own")
+    processes: dict = {}
+    length: dict = {}
+    for op in tp.operations:
+        segs = [s for s in tp.segments if s.operation == op]
+        length[op] = sum(s.length_m for s in segs)
+        c = base.cutting
+        change: dict = {"feed_rate_m_s": cut_feed(Toolpath(tuple(segs), tp.source, tp.length_unit))}
+        if "tool_diameter_m" not in fixed:
+            d = [s.tool.diameter_m for s in segs if s.tool is not None and s.tool.diameter_m is not None]
+            change["tool_diameter_m"] = d[0] if d else (most_used if most_used is not None else c.tool_diameter_m)
+            if c.width_of_cut_m is not None and c.width_of_cut_m > change["tool_diameter_m"]:
+                change["width_of_cut_m"] = change["tool_diameter_m"]  # a_e <= d: a full slot of the smaller cutter
+                notes.append(f"{tp.source}: operation {op!r}: the width of cut {m_to_mm(c.width_of_cut_m):g} mm is more "
+                             f"than its {m_to_mm(change['tool_diameter_m']):g} mm cutter: a full slot")
+        rpms = [s.spindle_rpm for s in segs if s.spindle_rpm is not None]
+        if rpms and "spindle_speed_rpm" not in fixed:
+            change["spindle_speed_rpm"] = max(rpms)
+        dirs = [s.spindle_direction for s in segs if s.spindle_direction is not None]
+        if dirs and "spindle_direction" not in fixed:
+            change["spindle_direction"] = dirs[0]
+        processes[op] = replace(base, cutting=replace(c, **change))
+        cc = processes[op].cutting
+        notes.append(f"{tp.source}: operation {op!r}: tool {m_to_mm(cc.tool_diameter_m):g} mm, feed "
+                     f"{m_to_mm(cc.feed_rate_m_s):g} mm/s (the programmed feed over most of its cut), "
+                     f"{cc.spindle_speed_rpm:g} rpm, process force {processes[op].force_magnitude_n:.0f} N")
+    main = max(length, key=length.get)
+    return tuple(processes[s.operation] for s in tp.segments), processes[main], notes
+
+
 def task_from_toolpath(tp: Toolpath, options: ToolpathOptions = ToolpathOptions(), name: str = "") -> LoadedTask:
     """The milling task of a toolpath (see the module docstring); ``warnings`` carry the reader's and
     the notes on what was taken from where."""
@@ -95,47 +143,23 @@ def task_from_toolpath(tp: Toolpath, options: ToolpathOptions = ToolpathOptions(
                          "the depth of cut and the teeth): give them as options or in a process file (--process)")
     if o.robot not in bundled_robots() and not Path(o.robot).is_dir():
         raise InputError("--robot", o.robot, f"is no bundled robot ({', '.join(bundled_robots())}) nor a robot folder")
-    mat = material(o.material)
     rpm_all = {s.spindle_rpm for s in tp.segments if s.spindle_rpm is not None}
-    dirs_all = {s.spindle_direction for s in tp.segments if s.spindle_direction is not None}
-    if len(dirs_all) > 1:
-        notes.append(f"{tp.source}: the toolpath turns the spindle both ways (M03 and M04); each operation's force "
-                     "takes its own")
-    processes: dict = {}  # operation -> its ProcessModel
-    length: dict = {}
-    for op in tp.operations:
-        segs = [s for s in tp.segments if s.operation == op]
-        length[op] = sum(s.length_m for s in segs)
-        stated_d = [s.tool.diameter_m for s in segs if s.tool is not None and s.tool.diameter_m is not None]
-        d_m = float(mm_to_m(o.tool_diameter_mm)) if o.tool_diameter_mm is not None else \
-            (stated_d[0] if stated_d else None)
-        if d_m is None:  # this operation states no cutter: the program's most used one
-            by_d: dict = {}
-            for s in tp.segments:
-                if s.tool is not None and s.tool.diameter_m is not None:
-                    by_d[s.tool.diameter_m] = by_d.get(s.tool.diameter_m, 0.0) + s.length_m
-            d_m = max(by_d, key=by_d.get)
-        rpms = [s.spindle_rpm for s in segs if s.spindle_rpm is not None]
-        rpm = float(o.spindle_rpm) if o.spindle_rpm is not None else (max(rpms) if rpms else max(rpm_all))
-        dirs = [s.spindle_direction for s in segs if s.spindle_direction is not None]
-        cutting = CuttingParameters(
-            spindle_speed_rpm=rpm, feed_rate_m_s=cut_feed(Toolpath(tuple(segs), tp.source, tp.length_unit)),
-            depth_of_cut_m=float(mm_to_m(o.depth_of_cut_mm)), teeth=o.teeth, tool_diameter_m=d_m,
-            width_of_cut_m=None if o.width_of_cut_mm is None else float(mm_to_m(o.width_of_cut_mm)),
-            spindle_direction=dirs[0] if dirs else "cw")
-        processes[op] = ProcessModel(cutting, mat)
-        c = cutting
-        notes.append(f"{tp.source}: operation {op!r}: tool {m_to_mm(c.tool_diameter_m):g} mm, feed "
-                     f"{m_to_mm(c.feed_rate_m_s):g} mm/s (the programmed feed over most of its cut), {rpm:g} rpm, "
-                     f"process force {processes[op].force_magnitude_n:.0f} N")
-    main = max(length, key=length.get)
-    process = processes[main]
-    notes.append(f"{tp.source}: each operation with its own tool, feed and spindle; depth {o.depth_of_cut_mm:g} mm, "
+    d_stated = [s.tool.diameter_m for s in tp.segments if s.tool is not None and s.tool.diameter_m is not None]
+    rpm = float(o.spindle_rpm) if o.spindle_rpm is not None else max(rpm_all)
+    d_m = float(mm_to_m(o.tool_diameter_mm)) if o.tool_diameter_mm is not None else d_stated[0]
+    base = ProcessModel(CuttingParameters(
+        spindle_speed_rpm=rpm, feed_rate_m_s=cut_feed(tp), depth_of_cut_m=float(mm_to_m(o.depth_of_cut_mm)),
+        teeth=o.teeth, tool_diameter_m=d_m,
+        width_of_cut_m=None if o.width_of_cut_mm is None else float(mm_to_m(o.width_of_cut_mm))), material(o.material))
+    fixed = frozenset(f for f, given in (("tool_diameter_m", o.tool_diameter_mm), ("spindle_speed_rpm", o.spindle_rpm))
+                      if given is not None)
+    per_segment, process, op_notes = operation_processes(tp, base, fixed)
+    notes += op_notes
+    notes.append(f"{tp.source}: depth {o.depth_of_cut_mm:g} mm, "
                  + (f"width {o.width_of_cut_mm:g} mm" if o.width_of_cut_mm is not None else "full slot")
-                 + f", {o.teeth} teeth, {o.material} for all (constant engagement per operation)")
+                 + f", {o.teeth} teeth, {o.material} for all operations (constant engagement per operation)")
     resource = load_resource(o.robot, o.tool, None, o.compliance_units)
     product = PathProduct(tp, part_frame(o.part_frame_mm_deg), float(mm_to_m(o.rapid_mm_s)))
-    per_segment = tuple(processes[s.operation] for s in tp.segments)
     task = MillingTask(product, process, resource, name or tp.source, 2 if o.configuration is None else o.configuration,
                        per_segment)
     if o.configuration is None:  # the toolpath states none: the branch valid along the program, of least cost

@@ -464,6 +464,9 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict, 
                 f"contradicts {said} in the process description {xml}; give the value once, or the same in both"))
         values[fld] = v
         sources[fld] = r.source(e.attr(name))
+    # what the project itself gives (not the toolpath): an operation's own cutter and spindle do not replace it
+    r.process_given = frozenset(f for f in ("tool_diameter_m", "spindle_speed_rpm") if f in values) | (
+        frozenset({"spindle_direction"}) if e.attr("SpindleDirection") is not None else frozenset())
     stated = dict(stated or {})
     direction = stated.pop("spindle_direction", None)
     for fld, (v, src) in stated.items():
@@ -702,5 +705,12 @@ def import_aml(path: str | Path, data: bytes | None = None) -> LoadedTask:
         raise AmlError(r.problems or [Problem(doc.file, None, "", "the task could not be built")])
     parent = process_el.parent
     name = parent.description if parent is not None and parent.description else f"{product_el.name}: {process_el.name}"
-    task = MillingTask(product, process, resource, name, cfg)
-    return LoadedTask(task, doc.file, [str(w) for w in doc.warnings + r.warnings], files)
+    notes: list[str] = []
+    segment_processes: tuple = ()
+    if stated is not None:  # a toolpath: each operation with its own cutter, feed and spindle
+        from stiffmill.adapters.toolpath_task import operation_processes
+
+        segment_processes, process, notes = operation_processes(product.toolpath, process,
+                                                                getattr(r, "process_given", frozenset()))
+    task = MillingTask(product, process, resource, name, cfg, segment_processes)
+    return LoadedTask(task, doc.file, [str(w) for w in doc.warnings + r.warnings] + notes, files)

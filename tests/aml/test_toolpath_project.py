@@ -384,3 +384,36 @@ def test_the_command_line_plans_the_example(tmp_path):
     tp = plan["task"]["toolpath"]
     assert tp["operations"] == ["CONTOUR", "POCKET"] and tp["source"] == "contour_pocket.cl"
     assert tp["part_frame_mm_deg"] == pytest.approx([1300, 0, 100, 90, 0, 0], abs=1e-9)
+
+
+def test_an_aml_toolpath_project_gives_each_operation_its_own_process(tmp_path):
+    """Without ToolDiameter and SpindleSpeed in the AML Process, each operation cuts with the cutter and
+    spindle its own TLDATA/SPINDL state; with them, the project's values hold for all operations."""
+    import re
+    import shutil
+
+    from stiffmill.aml.ppr import import_aml
+
+    src = Path(__file__).resolve().parents[2] / "examples" / "toolpath"
+    shutil.copytree(src, tmp_path / "p")
+    cl = (tmp_path / "p" / "contour_pocket.cl")
+    text = cl.read_text()
+    # the pocket with a 6 mm cutter at 2000 rpm
+    pocket = text.index("TOOL PATH/POCKET")
+    text = text[:pocket] + re.sub(r"TLDATA/MILL,[0-9.]+", "TLDATA/MILL,6.0000", text[pocket:], count=1)
+    text = text[:pocket] + re.sub(r"SPINDL/RPM,[0-9.]+", "SPINDL/RPM,2000", text[pocket:], count=1)
+    cl.write_text(text)
+    aml = tmp_path / "p" / "toolpath.aml"
+    task = import_aml(aml).task
+    ops = {task.product.toolpath.segments[i].operation: p for i, p in enumerate(task.segment_processes)}
+    assert len(task.segment_processes) == task.product.n
+    given = aml.read_text()
+    if 'Name="ToolDiameter"' in given:  # the example's project gives the cutter: it holds everywhere
+        assert ops["POCKET"].cutting.tool_diameter_m == ops["CONTOUR"].cutting.tool_diameter_m
+    stripped = re.sub(r'<Attribute Name="(ToolDiameter|SpindleSpeed)"[^>]*?(/>|>.*?</Attribute>)', "", given, flags=re.S)
+    aml.write_text(stripped)
+    task = import_aml(aml).task
+    ops = {task.product.toolpath.segments[i].operation: p for i, p in enumerate(task.segment_processes)}
+    assert ops["POCKET"].cutting.tool_diameter_m == pytest.approx(0.006)
+    assert ops["POCKET"].cutting.spindle_speed_rpm == 2000
+    assert ops["CONTOUR"].cutting.tool_diameter_m != pytest.approx(0.006)
