@@ -18,7 +18,8 @@ from stiffmill.core.product import ProductModel
 
 from .units import m_to_mm, rad_to_deg
 
-__all__ = ["krl_program", "status_turn", "frame_text", "e6pos_text", "parse_e6pos", "turn_bits_deg"]
+__all__ = ["krl_program", "status_turn", "frame_text", "frame_texts", "e6pos_text", "e6pos_texts", "parse_e6pos",
+           "turn_bits_deg"]
 
 
 def _name(s: str) -> str:
@@ -26,25 +27,28 @@ def _name(s: str) -> str:
     return ("P" + n if n[0].isdigit() else n)[:24]
 
 
+def frame_texts(t_mm: np.ndarray) -> list[str]:
+    """KRL FRAME aggregates {X, Y, Z, A, B, C} (mm, deg) of (N, 4, 4) transforms in mm, the angles in one
+    vectorised pass."""
+    t = np.asarray(t_mm, dtype=float).reshape(-1, 4, 4)
+    abc = rad_to_deg(euler_zyx_from_matrix(t[:, :3, :3]))
+    rows = np.concatenate([t[:, :3, 3], abc], axis=1).tolist()
+    return [f"{{X {x:.4f},Y {y:.4f},Z {z:.4f},A {a:.4f},B {b:.4f},C {c:.4f}}}" for x, y, z, a, b, c in rows]
+
+
 def frame_text(t_mm: np.ndarray) -> str:
     """A KRL FRAME aggregate {X, Y, Z, A, B, C} (mm, deg) of a (4, 4) transform in mm."""
-    t = np.asarray(t_mm, dtype=float)
-    a, b, c = rad_to_deg(euler_zyx_from_matrix(t[:3, :3]))
-    x, y, z = t[:3, 3]
-    return f"{{X {x:.4f},Y {y:.4f},Z {z:.4f},A {a:.4f},B {b:.4f},C {c:.4f}}}"
-
-
-def e6pos_text(t_mm: np.ndarray, status: int, turn: int) -> str:
-    return frame_text(t_mm)[:-1] + f",S {status},T {turn},E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}}"
+    return frame_texts(t_mm)[0]
 
 
 def e6pos_texts(t_mm: np.ndarray, status: int, turn) -> list[str]:
-    """:func:`e6pos_text` of many (N, 4, 4) transforms at once (the angles in one vectorised pass)."""
-    t = np.asarray(t_mm, dtype=float)
-    abc = rad_to_deg(euler_zyx_from_matrix(t[:, :3, :3]))
-    rows = np.concatenate([t[:, :3, 3], abc], axis=1).tolist()
-    return [f"{{X {x:.4f},Y {y:.4f},Z {z:.4f},A {a:.4f},B {b:.4f},C {c:.4f},S {status},T {int(tn)},"
-            "E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}" for (x, y, z, a, b, c), tn in zip(rows, np.asarray(turn).tolist())]
+    """E6POS aggregates (a FRAME with Status, Turn and no external axes) of (N, 4, 4) transforms in mm."""
+    return [f"{text[:-1]},S {status},T {int(tn)},E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}}"
+            for text, tn in zip(frame_texts(t_mm), np.atleast_1d(np.asarray(turn)).tolist())]
+
+
+def e6pos_text(t_mm: np.ndarray, status: int, turn: int) -> str:
+    return e6pos_texts(t_mm, status, [turn])[0]
 
 
 def parse_e6pos(text: str) -> dict:
@@ -117,7 +121,7 @@ def krl_program(plan: Plan, name: str = "stiffmill", approach_mm: float = 50.0, 
 
     stop_idx = {i for i in range(1, k.size) if k[i] == k[i - 1]}
     stop_idx |= {i - 1 for i in stop_idx}
-    link_to = set((np.flatnonzero(task.product.is_link(0.5 * (k[:-1] + k[1:])) & (np.diff(k) > 0)) + 1).tolist())
+    link_to = set((np.flatnonzero(task.product.links_between(k)) + 1).tolist())
     feeds = _feeds_m_s(plan, k)
     inline = k.size > MAX_DAT_POINTS
     base = plan.baseline

@@ -28,7 +28,7 @@ from stiffmill.core.force import (DEPTH_OF_CUT_MM, SPINDLE_SPEED_RPM, TEETH, TOO
                                   CuttingParameters, material)
 
 from .resource_files import ROBOTS_DIR, bundled_robots, read_resource_json
-from .task_files import _Doc, parse_task_text, task_text
+from .task_files import _Doc, json_file_text, parse_task_text
 from .toolpath_task import ToolpathOptions
 
 __all__ = ["SCHEMA", "load_process", "process_from_dict", "process_from_text"]
@@ -228,8 +228,4 @@ def process_from_text(text: str, source: str = "<process>", base_dir: Path | Non
 def load_process(path: str | Path) -> tuple[dict, list[str]]:
     """Read a ``stiffmill.process/1`` file: ``(ToolpathOptions keyword arguments, warnings)``."""
     p = Path(path)
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise InputError(str(p), InputError.NO_VALUE, f"cannot be read: {exc.strerror}") from None
-    return process_from_text(task_text(data, str(p)), str(p), p.parent)
+    return process_from_text(json_file_text(p), str(p), p.parent)

@@ -429,11 +429,17 @@ def task_from_text(text: str, source: str = "<task>", base_dir: Path | None = No
     return task_from_dict(parse_task_text(text, source), source, base_dir)
 
 
-def load_task(path: str | Path) -> LoadedTask:
-    """Read a ``stiffmill.task/1`` JSON file."""
+def json_file_text(path: str | Path) -> str:
+    """The text of a JSON file (UTF-8); a file that cannot be read or decoded is an InputError naming it."""
     p = Path(path)
     try:
         data = p.read_bytes()
     except OSError as exc:
         raise InputError(str(p), InputError.NO_VALUE, f"cannot be read: {exc.strerror}") from None
-    return task_from_text(task_text(data, str(p)), str(p), p.parent)
+    return task_text(data, str(p))
+
+
+def load_task(path: str | Path) -> LoadedTask:
+    """Read a ``stiffmill.task/1`` JSON file."""
+    p = Path(path)
+    return task_from_text(json_file_text(p), str(p), p.parent)

@@ -17,8 +17,9 @@
     z > 0.1, is refused without it: usually a Frame turned the wrong way).
 
   The Process is read as for edges (:func:`stiffmill.aml.ppr._process`), except that the feed is the
-  toolpath's -- the programmed feed over most of the cut length, one process for the whole program (as
-  :func:`~stiffmill.adapters.toolpath_task.task_from_toolpath`) -- and that ``SpindleSpeed``,
+  toolpath's -- each operation's programmed feed over most of its cut length, with its own cutter and
+  spindle where the Process does not give them (:func:`~stiffmill.adapters.toolpath_task.operation_processes`,
+  as for a toolpath on the command line) -- and that ``SpindleSpeed``,
   ``ToolDiameter`` and ``SpindleDirection`` may be left to the toolpath (SPINDL, TLDATA/CUTTER, S/T/M03
   words); given, the Process's win, with a warning where they differ. A product has milling edges or a
   toolpath, not both. The toolpath file is registered in ``LoadedTask.files`` as ``"toolpath"``; its
@@ -171,8 +172,10 @@ def _stated(tp: Toolpath, file: str) -> tuple[dict, list[str]]:
     seg, i = next((s, int(np.flatnonzero(np.isclose(s.feed_m_s[1:], feed, rtol=1e-12, atol=0))[0]) + 1)
                   for s in tp.segments if np.isclose(s.feed_m_s[1:], feed, rtol=1e-12, atol=0).any())
     out = {"feed_rate_m_s": (feed, Source(file, int(seg.lines[i]), "", "feed", f"{feed / per * 60:g}", f"{u}/min"))}
-    notes = [f"one process for the whole program: the feed is {feed * 6e4:g} mm/min, the programmed feed over "
-             f"most of the cut length (first cutting move at it: line {seg.lines[i]})"]
+    # the values of the project's process where it gives none; each operation then takes its own
+    # (adapters.toolpath_task.operation_processes, which reports them)
+    notes = [f"the feed is the toolpath's: {feed * 6e4:g} mm/min over most of the cut length (first cutting move "
+             f"at it: line {seg.lines[i]}); each operation cuts at its own"]
     by_d: dict = {}
     for s in tp.segments:
         if s.tool is not None and s.tool.diameter_m is not None:
@@ -183,8 +186,8 @@ def _stated(tp: Toolpath, file: str) -> tuple[dict, list[str]]:
         out["tool_diameter_m"] = (d, Source(file, int(s.lines[0]), "", "tool diameter", f"{d / per:g}",
                                             tp.length_unit))
         if len(by_d) > 1:
-            notes.append(f"{len(by_d)} cutters ({', '.join(f'{k * 1e3:g}' for k in sorted(by_d))} mm); the process "
-                         f"force is that of the {d * 1e3:g} mm one, which cuts most of the length")
+            notes.append(f"{len(by_d)} cutters ({', '.join(f'{k * 1e3:g}' for k in sorted(by_d))} mm); each operation "
+                         "cuts with its own")
     rpms = [(s.spindle_rpm, s) for s in tp.segments if s.spindle_rpm is not None]
     if rpms:
         rpm, s = max(rpms, key=lambda t: t[0])

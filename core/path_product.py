@@ -163,6 +163,11 @@ class PathProduct:
         i, u = self._span(self._check_k(k))
         return self.link_spans[i] & (u > 0) & (u < 1)
 
+    def links_between(self, k) -> np.ndarray:
+        """(N - 1,) True where successive samples k[i] -> k[i+1] span a link between two segments."""
+        k = np.asarray(k, dtype=float)
+        return self.is_link(0.5 * (k[:-1] + k[1:]))
+
     def position(self, k) -> np.ndarray:
         i, u = self._span(self._check_k(k))
         return self.points[i] + u[..., None] * (self.points[i + 1] - self.points[i])

@@ -274,6 +274,10 @@ class ProductModel:
         """False everywhere: the edges join without links (a toolpath's segments have them)."""
         return np.zeros(np.shape(k), dtype=bool)
 
+    def links_between(self, k) -> np.ndarray:
+        """(N - 1,) False: no links between an edge task's samples."""
+        return np.zeros(max(np.size(k) - 1, 0), dtype=bool)
+
     def seconds_per_k(self, k_to, feed_m_s: float) -> np.ndarray:
         """Time (s) the feed ``feed_m_s`` needs per unit of k on the edge the stretch ending at ``k_to`` lies on."""
         lengths = np.array([e.length for e in self.edges])

@@ -45,9 +45,8 @@ def grid_states(task, k_step: float | None, dalpha_step_deg: float) -> int:
     na = (hi - lo) / float(deg_to_rad(dalpha_step_deg))
     if not (math.isfinite(nk) and math.isfinite(na)) or nk > 1e15 or na > 1e15:
         return 2 ** 63  # beyond any limit
-    if not isinstance(task.product, ProductModel):  # a toolpath: whole steps per segment, a row more each
-        lengths = task.product.segment_k[:, 1] - task.product.segment_k[:, 0]
-        nk = float(sum(max(math.ceil(x / k_step - 1e-9), 1) for x in lengths)) + len(lengths) - 1
+    if not isinstance(task.product, ProductModel):  # a toolpath: the planner's own rows (counted, not built, when absurd)
+        nk = float(task.product.k_grid(k_step).size - 1) if nk < 1e7 else nk + task.product.n
     elif abs(nk - round(nk)) > 1e-9:
         raise InputError("options.k_step", k_step, f"does not divide n*l = {k_max:g} into whole steps")
     if hi > lo and (abs(na - round(na)) > 1e-6 or round(na) < 1):

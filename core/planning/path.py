@@ -102,7 +102,7 @@ def unwrap_joints(space: RmpSpace, q: np.ndarray, k: np.ndarray | None = None) -
     cuts = np.zeros(0, dtype=np.int64)
     if k is not None and len(k) > 1:
         k = np.asarray(k, dtype=float)
-        cuts = np.flatnonzero(prod.is_link(0.5 * (k[:-1] + k[1:])) & (np.diff(k) > 0)) + 1
+        cuts = np.flatnonzero(prod.links_between(k)) + 1
     bounds = np.concatenate([[0], cuts, [len(q)]])
     last: dict = {}  # joint -> its value at the end of the previous stretch
     for a, b in zip(bounds[:-1], bounds[1:]):
@@ -178,7 +178,7 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
         dt = np.diff(k) * space.seconds_per_k(k[1:])
         v = joint_speed_limits(task, thr)
         moving = np.diff(k) != 0  # a stop takes the time it needs
-        link = prod.is_link(0.5 * (k[:-1] + k[1:])) & moving  # a link takes the time its joints need too
+        link = prod.links_between(k)  # a link takes the time its joints need too
         fast = both & moving & ~link & ~joint_step_ok(task, q[:-1], q[1:], dt, thr)  # the motion rule of .rmp
         with np.errstate(divide="ignore", invalid="ignore"):
             need = np.abs(joint_difference(q[:-1], q[1:])) / dt[:, None]  # for the message only

@@ -175,11 +175,15 @@ def constant_heading_values(grid: RmpGrid, objective: str) -> np.ndarray:
         cols = np.clip(cols, 0, na - 1)
     c = np.where(inside, cost[np.arange(nk)[:, None], cols], np.nan)
     ok = np.all(np.isfinite(c), axis=0)
+    return np.where(ok, _heading_figure(c, np.diff(grid.k), sel), np.inf)
+
+
+def _heading_figure(c: np.ndarray, dk: np.ndarray, sel: str) -> np.ndarray:
+    """Per column of a held heading: the max of the costs c (rows, na) for "max", else their trapezoid
+    integral over the row steps dk (rows - 1,) (0 where a step does not count)."""
     if sel == "max":
-        value = np.max(c, axis=0)
-    else:
-        value = np.sum((c[1:] + c[:-1]) * np.diff(grid.k)[:, None], axis=0) / 2.0
-    return np.where(ok, value, np.inf)
+        return np.max(c, axis=0)
+    return np.sum((c[1:] + c[:-1]) * dk[:, None], axis=0) / 2.0
 
 
 def best_heading_per_operation(grid: RmpGrid, objective: str) -> tuple[dict, EvaluatedPath] | None:
@@ -196,8 +200,7 @@ def best_heading_per_operation(grid: RmpGrid, objective: str) -> tuple[dict, Eva
     cost = grid.state_cost_of(sel)[:, :grid.dalpha.size - 1 if grid.circular else grid.dalpha.size]
     seg_ops = [s.operation for s in prod.toolpath.segments]
     row_seg = prod.edge_index(grid.k)
-    link = np.zeros(grid.k.size - 1, dtype=bool)
-    link[space.link_rows(grid.k)] = True
+    link = prod.links_between(grid.k)
     headings: dict = {}
     for op in dict.fromkeys(seg_ops):
         rows = np.isin(row_seg, [i for i, o in enumerate(seg_ops) if o == op])
@@ -205,12 +208,10 @@ def best_heading_per_operation(grid: RmpGrid, objective: str) -> tuple[dict, Eva
         ok = np.all(np.isfinite(c), axis=0)
         if not ok.any():
             return None
-        if sel == "max":
-            value = np.max(c, axis=0)
-        else:
-            span = rows[:-1] & rows[1:] & ~link
-            dk = np.diff(grid.k)[span]
-            value = np.sum((cost[:-1][span] + cost[1:][span]) * dk[:, None], axis=0) / 2.0
+        # steps between successive rows of the operation; across a link or a gap they do not count
+        idx = np.flatnonzero(rows)
+        dk = np.where((np.diff(idx) == 1) & ~link[idx[:-1]], np.diff(grid.k[idx]), 0.0)
+        value = _heading_figure(c, dk, sel)
         headings[op] = float(grid.dalpha[int(np.argmin(np.where(ok, value, np.inf)))])
     k = prod.samples(grid.k)
     ops = np.array(seg_ops, dtype=object)[prod.edge_index(k)]

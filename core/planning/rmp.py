@@ -193,5 +193,4 @@ class RmpSpace:
 
     def link_rows(self, k: np.ndarray) -> np.ndarray:
         """Indices i of the rows k[i] -> k[i+1] that span a link between two toolpath segments (none for edges)."""
-        k = np.asarray(k, dtype=float)
-        return np.flatnonzero(self.task.product.is_link(0.5 * (k[:-1] + k[1:])))
+        return np.flatnonzero(self.task.product.links_between(k))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,27 +16,7 @@ from stiffmill.core.frames import euler_zyx
 from stiffmill.core.planning.plan import PlanOptions, plan_task
 
 # two passes of a 60 x 40 mm rectangle's long sides, in mm, the tool pointing down (G17)
-GCODE = """%
-(RECT FINISH)
-G21 G17 G90
-T1 M6
-S6000 M3
-G0 X0 Y0 Z5
-G1 Z-1 F300
-G1 X60 Y0 F600
-G1 X60 Y40
-G1 X0 Y40
-G1 X0 Y0
-G0 Z5
-(SECOND PASS)
-G0 X10 Y10
-G1 Z-1 F300
-G1 X50 Y10 F600
-G1 X50 Y30
-G0 Z5
-M30
-%
-"""
+GCODE = (Path(__file__).resolve().parents[1] / "data" / "rect.nc").read_text()
 FRAME = (1250.0, -20.0, 100.0, 30.0, 0.0, 0.0)  # X, Y, Z mm; A (about z) 30 deg
 
 

@@ -140,7 +140,7 @@ def test_the_process_values_come_from_the_process_and_the_feed_from_the_toolpath
     assert c.tool_diameter_m == pytest.approx(8e-3)  # TLDATA/MILL,8
     assert c.feed_rate_m_s == pytest.approx(300 / 60e3)  # FEDRAT/MMPM,300 (the plunges' 150 are links)
     assert imported.task.process.material.name == "S235JR"
-    assert any("one process for the whole program: the feed is 300 mm/min" in w for w in imported.warnings)
+    assert any("the feed is the toolpath's: 300 mm/min" in w for w in imported.warnings)
 
 
 def test_process_values_win_over_the_toolpath_with_a_warning(tmp_path):

@@ -196,27 +196,8 @@ def test_a_json_task_sent_as_bytes_reads_as_the_file_does(tmp_path):
     assert warnings == ["payload:1: process.spindle_rpm: unknown key, ignored"]
 
 
-# a small G-code program in mm, the tool pointing down: two passes, ten moves
-GCODE = """%
-(RECT FINISH)
-G21 G17 G90
-T1 M6
-S6000 M3
-G0 X0 Y0 Z5
-G1 Z-1 F300
-G1 X60 Y0 F600
-G1 X60 Y40
-G1 X0 Y40
-G1 X0 Y0
-G0 Z5
-G0 X10 Y10
-G1 Z-1 F300
-G1 X50 Y10 F600
-G1 X50 Y30
-G0 Z5
-M30
-%
-"""
+# a small G-code program (tests/data/rect.nc): mm, the tool pointing down, two passes
+GCODE = (Path(__file__).resolve().parents[1] / "data" / "rect.nc").read_text()
 PROCESS = {"schema": "stiffmill.process/1", "depth_of_cut_mm": 1.0, "teeth": 4, "tool_diameter_mm": 8.0,
            "part_frame": {"xyz_mm": [1250, -20, 100], "abc_deg": [0, 0, 0]}}
 

@@ -28,26 +28,7 @@ LONG = {"planner": "trrt", "trrt_restarts": 200, "time_limit_s": 60.0}  # many T
 LONG5 = dict(LONG, dalpha_step_deg=5)  # the same on the coarse grid (29,273 states)
 TASK = REPO / "examples" / "square" / "task.json"  # names the bundled robot: it can be sent as JSON
 # a small G-code program (mm, the tool pointing down, ten moves in two passes) and what it does not state
-GCODE = """%
-(RECT FINISH)
-G21 G17 G90
-T1 M6
-S6000 M3
-G0 X0 Y0 Z5
-G1 Z-1 F300
-G1 X60 Y0 F600
-G1 X60 Y40
-G1 X0 Y40
-G1 X0 Y0
-G0 Z5
-G0 X10 Y10
-G1 Z-1 F300
-G1 X50 Y10 F600
-G1 X50 Y30
-G0 Z5
-M30
-%
-"""
+GCODE = (Path(__file__).resolve().parents[1] / "data" / "rect.nc").read_text()
 PROCESS = {"schema": "stiffmill.process/1", "depth_of_cut_mm": 1.0, "teeth": 4, "tool_diameter_mm": 8.0,
            "part_frame": {"xyz_mm": [1250, -20, 100], "abc_deg": [0, 0, 0]}}
 TOOLPATH_ARGS = ["--part-frame", "1250,-20,100,0,0,0", "--depth-mm", "1", "--teeth", "4", "--tool-diameter-mm", "8"]
