@@ -10,12 +10,13 @@ deviation is a bottleneck (minimax), ties broken by the mean. With free ends (ev
 mechanical work) the start and goal are part of the optimum instead of Eq. (15)'s.
 
 Transitions are tried for |delta_alpha change| = 0, 1, 2, ... grid steps until two successive sizes
-admit no transition anywhere (joint motion grows with the change, so larger ones are not feasible either),
-or the sound bound sum_j(v_j) dt / d_alpha is reached.
+admit no transition within a block of rows (joint motion grows with the change, so larger ones are not
+feasible either), or the sound bound sum_j(v_j) dt / d_alpha is reached. The transitions are computed
+block by block in a second thread, one block ahead of the forward pass: the arrays of a block stay in
+the processor's cache, and the two run side by side on two cores.
 """
 from __future__ import annotations
 
-import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -25,9 +26,9 @@ import numpy as np
 from ..errors import PlanningError
 from .grid import RmpGrid, describe_ranges, invalid_k_ranges, start_goal_columns
 from .objectives import DEFAULT_EPSILON, MEAN_OBJECTIVES, check_objective
-from .rmp import joint_speed_limits, joint_within_limit
+from .rmp import TURNABLE_JOINTS, joint_speed_limits, joint_within_limit
 
-__all__ = ["DpResult", "plan_dp", "transition_shifts", "transition_steps"]
+__all__ = ["DpResult", "Transitions", "plan_dp", "transition_shifts"]
 
 
 @dataclass(frozen=True)
@@ -62,9 +63,10 @@ def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = 
     delta-alpha, and the optimum is over all of them: every constant heading of the grid is then one of
     the paths the DP compares.
 
-    The steps: the allowed transitions between neighbouring rows and their costs
-    (:func:`transition_steps`), the forward pass over the rows with the turns at corner stops
-    (:func:`_forward`), and the path read back from the goal (:func:`_backtrack`).
+    The steps: the allowed transitions between neighbouring rows and their costs, block by block of rows
+    (:class:`Transitions`, computed in a second thread one block ahead of the forward pass), the forward
+    pass over the rows with the turns at corner stops (:func:`_forward`), and the path read back from the
+    goal (:func:`_backtrack`).
     """
     check_objective(objective)
     t0 = time.perf_counter()
@@ -74,19 +76,20 @@ def plan_dp(grid: RmpGrid, objective: str = "mechanical-work", epsilon: float = 
     na = _columns(grid)
     start = (s0 if start is None else int(start)) % na
     goal = (g0 if goal is None else int(goal)) % na
-    cost = np.where(grid.valid, grid.state_cost_of(objective), np.inf)[:, :na]
-    offsets, step_all = transition_steps(grid, objective, epsilon)
+    if grid.k.size < 2:
+        raise PlanningError("no valid motion between any two neighbouring k rows of the grid: it has one row")
+    transitions = Transitions(grid, objective, epsilon)
+    cost = transitions.cost
     first = np.flatnonzero(np.isfinite(cost[0])) if free_ends else np.array([start])
-    value, second, back, turns = _forward(grid, objective, epsilon, cost, offsets, step_all, first)
+    value, second, back = _forward(grid, objective, epsilon, cost, transitions, first)
     if free_ends and np.isfinite(value[-1]).any():
         last = value[-1] if objective != "max" else np.where(value[-1] <= value[-1].min() * (1 + 1e-12), second[-1], np.inf)
         goal = int(np.argmin(last))
     if not np.isfinite(value[-1, goal]):
         raise PlanningError(f"the goal state (k = {grid.k[-1]:g}, delta-alpha = {np.degrees(grid.dalpha[goal]):g} deg) "
                             "cannot be reached by a valid motion from the start")
-    rows, cols = _backtrack(grid, back, turns, goal)
-    return DpResult(rows, cols, float(value[-1, goal]), objective, time.perf_counter() - t0,
-                    int(np.max(np.abs(offsets))))
+    rows, cols = _backtrack(grid, back, goal)
+    return DpResult(rows, cols, float(value[-1, goal]), objective, time.perf_counter() - t0, back.max_shift)
 
 
 def _columns(grid: RmpGrid) -> int:
@@ -94,139 +97,191 @@ def _columns(grid: RmpGrid) -> int:
     return grid.dalpha.size - 1 if grid.circular else grid.dalpha.size
 
 
-def transition_steps(grid: RmpGrid, objective: str, epsilon: float = DEFAULT_EPSILON) -> tuple[np.ndarray, np.ndarray]:
-    """The allowed transitions between neighbouring rows and their step costs.
+# rows per block of transitions: the block's (rows, columns) arrays stay in the processor's cache
+BLOCK_ROWS = 256
+
+
+class Transitions:
+    """The allowed transitions between neighbouring rows and their step costs, for a block of rows at a time.
 
     Transitions into (row i+1, column j) come from column j - shift_i - d of row i, for d = 0, +1, -1,
-    +2, ... until two successive sizes |d| admit none (or the sound bound sum_j(v_j) dt / d_alpha). A
-    transition is allowed where both states are valid and every joint satisfies the motion rule of
-    :mod:`.rmp` (:func:`~.rmp.joint_within_limit`), tested densely joint by joint over cache-sized
-    (nk-1, na) arrays in single precision (0.5 urad of rounding against steps of ~0.1 rad).
+    +2, ... until two successive sizes |d| admit none in the block (joint motion grows with the change,
+    so larger ones are not feasible either), or the sound bound sum_j(v_j) dt / d_alpha (on a toolpath
+    also its turn cap). A transition is allowed where both states are valid and every joint satisfies the
+    motion rule of :mod:`.rmp` (:func:`~.rmp.joint_within_limit`), in single precision (0.5 urad of
+    rounding against steps of ~0.02 rad).
 
-    Returns ``offsets`` (D,) and ``steps`` (nk-1, D, na), inf where a transition is not allowed.
+    Most rows need no joint test transition by transition: where a row's largest joint change to the next
+    row plus ``bound`` times its largest change between neighbouring columns is within the joint's limit,
+    every transition of the row is (the triangle inequality, with a margin for the rounding). Only the
+    other rows -- near singularities, at corners, next to unreachable states -- are tested one by one.
     """
-    space = grid.space
-    circular = grid.circular
-    na = _columns(grid)
-    cost = np.where(grid.valid, grid.state_cost_of(objective), np.inf)[:, :na]
-    q = grid.q[:, :na]
-    shift = transition_shifts(grid)
-    dk = np.diff(grid.k)
-    dt = dk * space.seconds_per_k(grid.k[1:])
-    theta_deg = np.degrees(space.heading_offset(grid.k))
-    step_deg = np.degrees(grid.dalpha_step)
-    v = joint_speed_limits(space.task, space.thresholds)
-    links = space.link_rows(grid.k)  # rows across a link between toolpath segments: _link_relax plans them
-    dt_cut = np.delete(dt, links)
-    bound = int(min(na - 1, np.ceil(np.sum(v) * (dt_cut.max() if dt_cut.size else 0.0) / grid.dalpha_step)))
-    cap = space.task.product.max_turn_deg_per_k  # a toolpath's planning bound on turns within a cut
-    if cap is not None:
-        dk_cut = np.delete(dk, links)
-        bound = min(bound, int(np.ceil(cap * (dk_cut.max() if dk_cut.size else 0.0) / step_deg - 1e-9)))
-    q_joint = [np.ascontiguousarray(q[..., jn], dtype=np.float32) for jn in range(6)]
-    limit = (v[None, :] * dt[:, None]).astype(np.float32)  # (nk-1, 6) largest joint change per row
-    corner_rows = np.flatnonzero(shift != 0)
 
-    w = max(bound, 1)  # the widest column change tried: the padding each side needs
+    # rounding margin of the row test above (rad): float32 differences of values up to ~2 pi
+    ROW_TEST_MARGIN_RAD = 1e-5
 
-    def padded(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(``a`` with ``w`` columns on both sides -- its own far columns (circular) or nan --, ``a``), for
+    def __init__(self, grid: RmpGrid, objective: str, epsilon: float):
+        space = grid.space
+        self.objective, self.epsilon = objective, epsilon
+        self.circular = grid.circular
+        self.na = na = _columns(grid)
+        self.cost = np.where(grid.valid, grid.state_cost_of(objective), np.inf)[:, :na]
+        self.q = grid.q
+        self.shift = transition_shifts(grid)
+        self.dk = dk = np.diff(grid.k)
+        dt = dk * space.seconds_per_k(grid.k[1:])
+        self.dtheta_deg = np.diff(np.degrees(space.heading_offset(grid.k)))
+        self.step_deg = float(np.degrees(grid.dalpha_step))
+        v = joint_speed_limits(space.task, space.thresholds)
+        links = space.link_rows(grid.k)  # rows across a link between toolpath segments: _link_relax plans them
+        self.link = np.zeros(dk.size, dtype=bool)
+        self.link[links] = True
+        dt_cut = dt[~self.link]
+        bound = int(min(na - 1, np.ceil(np.sum(v) * (dt_cut.max() if dt_cut.size else 0.0) / grid.dalpha_step)))
+        cap = space.task.product.max_turn_deg_per_k  # a toolpath's planning bound on turns within a cut
+        if cap is not None:
+            dk_cut = dk[~self.link]
+            bound = min(bound, int(np.ceil(cap * (dk_cut.max() if dk_cut.size else 0.0) / self.step_deg - 1e-9)))
+        self.bound = bound
+        self.w = max(bound, 1)  # the widest column change tried: the padding each side needs
+        self.limit = (v[None, :] * dt[:, None]).astype(np.float32)  # (nk-1, 6) largest joint change per row
+
+    def _padded(self, a: np.ndarray, fill: float) -> np.ndarray:
+        """``a`` with ``w`` columns on both sides -- its own far columns (circular) or ``fill`` --, for
         shifting the rows by slicing."""
-        if circular:
-            return np.concatenate([a[:, na - w:], a, a[:, :w]], axis=1), a
-        side = np.full((a.shape[0], w), np.nan, dtype=a.dtype)
-        return np.concatenate([side, a, side], axis=1), a
+        w, na = self.w, self.na
+        if self.circular:
+            return np.concatenate([a[:, na - w:], a, a[:, :w]], axis=1)
+        side = np.full((a.shape[0], w), fill, dtype=a.dtype)
+        return np.concatenate([side, a, side], axis=1)
 
-    def shifted_row(a_row: np.ndarray, e: int) -> np.ndarray:
-        """a_row[j - e] (wrapped, or nan outside) for any e: the corner rows' larger shifts."""
-        if circular:
-            return np.roll(a_row, e)
-        out = np.full_like(a_row, np.nan)
-        if -na < e < na:
-            out[max(e, 0):na + min(e, 0)] = a_row[max(-e, 0):na - max(e, 0)]
-        return out
-
-    def minus_shifted(target: np.ndarray, pa: tuple, d: int) -> np.ndarray:
-        """target[i, j] - a[i, j - shift_i - d], with ``pa = padded(a)``: a slice, fixed up at the corner rows."""
-        p, a = pa
-        with np.errstate(invalid="ignore"):
-            out = target - p[:, w - d:w - d + na]
-            for r in corner_rows:
-                out[r] = target[r] - shifted_row(a[r], int(shift[r]) + d)
-        return out
-
-    c_to = cost[1:]
-    c_pad = padded(cost[:-1])
-    q_pad = [padded(qj[:-1]) for qj in q_joint]
-
-    # the step costs of every column change d, written in place: slot 0 is d = 0, then +1, -1, +2, -2, ...
-    # slot-major, so that only the slots used are ever touched (the allocation is for the sound bound)
-    all_steps = np.empty((2 * bound + 1, grid.k.size - 1, na))
-
-    def slot(d: int) -> int:
-        return 2 * abs(d) - 1 if d > 0 else 2 * abs(d)
-
-    def transitions(d: int) -> bool:
-        """Step costs (inf where not allowed) of the transitions with column change d beyond the corner
-        shift, into ``all_steps[slot(d)]``; whether any is allowed."""
-        rise = minus_shifted(c_to, c_pad, d)  # c_dst - c_src; nan/inf where either is invalid
-        ok = np.isfinite(rise)
-        for jn in range(6):
-            ok &= joint_within_limit(minus_shifted(q_joint[jn][1:], q_pad[jn], d), jn, limit[:, jn, None])
-        target = all_steps[slot(d)]
-        with np.errstate(invalid="ignore"):
-            if objective == "mechanical-work":
-                # heading change: the column change plus the corner turn (they cancel when d = 0)
-                dpsi = (shift + d) * step_deg + np.diff(theta_deg)
-                np.add(np.maximum(rise, 0.0), epsilon * np.hypot(dk, dpsi)[:, None], out=target)
-            else:  # mean-type: trapezoid of the cost over k (also the tie-break of max): (2 c_dst - rise) / 2 dk
-                np.multiply(c_to - 0.5 * rise, dk[:, None], out=target)
-        target[~ok] = np.inf
-        return bool(ok.any())
-
-    used = 0  # slots up to the last size with an allowed transition (an empty size between is all inf)
-    empty_run = 0
-    sizes_per_batch = 2
-    with ThreadPoolExecutor(max_workers=min(4, os.cpu_count() or 1)) as pool:
-        size = 0
-        while size <= bound and empty_run < 2:
-            batch = list(range(size, min(size + sizes_per_batch, bound + 1)))
-            ds = [d for sz in batch for d in ((0,) if sz == 0 else (sz, -sz))]
-            results = dict(zip(ds, pool.map(transitions, ds)))
-            for sz in batch:
-                if any(results[d] for d in ((0,) if sz == 0 else (sz, -sz))):
-                    empty_run = 0
-                    used = 2 * sz + 1
+    def _source(self, padded: np.ndarray, a: np.ndarray, d: int, shift: np.ndarray, corners: np.ndarray,
+                fill: float) -> np.ndarray:
+        """a[i, j - shift_i - d] (wrapped, or ``fill`` outside), with ``padded`` from :meth:`_padded`: a
+        slice, copied and fixed up at the corner rows (their shifts are larger than the padding)."""
+        na, w = self.na, self.w
+        out = padded[:, w - d:w - d + na]
+        if corners.size:
+            out = out.copy()
+            for r in corners:
+                e = int(shift[r]) + d
+                if self.circular:
+                    out[r] = np.roll(a[r], e)
                 else:
-                    empty_run += 1
-                if empty_run >= 2:
-                    break
-            size += sizes_per_batch
-    if used == 0:
-        raise PlanningError("no valid motion between any two neighbouring k rows of the grid")
-    steps = all_steps[:used].transpose(1, 0, 2)  # (nk-1, D, na)
-    steps[links] = np.inf
-    offsets = np.array([0] + [d for sz in range(1, (used + 1) // 2) for d in (sz, -sz)])
-    return offsets, steps
+                    out[r] = fill
+                    if -na < e < na:
+                        out[r, max(e, 0):na + min(e, 0)] = a[r, max(-e, 0):na - max(e, 0)]
+        return out
+
+    def _rows_to_test(self, q_src: np.ndarray, q_to: np.ndarray, limit: np.ndarray, shift: np.ndarray) -> np.ndarray:
+        """Indices of the block's rows whose joint motions the row test (class docstring) cannot clear.
+        ``q_src``, ``q_to``: (6, rows, na) joint planes of the rows and of their next rows."""
+        two_pi = np.float32(2 * np.pi)
+
+        def largest(d):  # (6, rows): per joint and row the largest change, the short way round; nan propagates
+            turn = d[TURNABLE_JOINTS]
+            d[TURNABLE_JOINTS] = turn - two_pi * np.rint(turn / two_pi)
+            return np.max(np.abs(d), axis=2)
+
+        along = largest(q_to - q_src)
+        across = largest(np.roll(q_src, -1, axis=2) - q_src if self.circular else np.diff(q_src, axis=2))
+        with np.errstate(invalid="ignore"):
+            ok = along + self.bound * across <= limit.T - self.ROW_TEST_MARGIN_RAD
+        return np.flatnonzero(~ok.all(axis=0) | (shift != 0))
+
+    def block(self, r0: int, r1: int) -> tuple[np.ndarray, np.ndarray]:
+        """The transitions from rows r0 .. r1-1 to their next rows: ``offsets`` (D,) -- the column changes
+        d in slot order 0, +1, -1, +2, -2, ... -- and ``steps`` (D, r1 - r0, na), inf where not allowed."""
+        na, objective = self.na, self.objective
+        c_to, c_src = self.cost[r0 + 1:r1 + 1], self.cost[r0:r1]
+        c_pad = self._padded(c_src, np.inf)
+        shift, limit = self.shift[r0:r1], self.limit[r0:r1]
+        corners = np.flatnonzero(shift != 0)
+        dk, dtheta = self.dk[r0:r1], self.dtheta_deg[r0:r1]
+        planes = np.ascontiguousarray(self.q[r0:r1 + 1, :na].transpose(2, 0, 1), dtype=np.float32)  # (6, rows + 1, na)
+        q_src, q_to = planes[:, :-1], planes[:, 1:]
+        test = self._rows_to_test(q_src, q_to, limit, shift)
+        if test.size:  # the rows tested transition by transition, joint by joint
+            t_shift = shift[test]
+            t_corners = np.flatnonzero(t_shift != 0)
+            t_src = list(q_src[:, test])
+            t_to = list(q_to[:, test])
+            t_pad = [self._padded(a, np.nan) for a in t_src]
+            t_limit = limit[test]
+
+        steps = np.empty((2 * self.bound + 1, r1 - r0, na))
+        used, empty_run, size = 0, 0, 0
+        while size <= self.bound and empty_run < 2:
+            any_ok = False
+            for d in ((0,) if size == 0 else (size, -size)):
+                target = steps[2 * size - (d > 0)]
+                src = self._source(c_pad, c_src, d, shift, corners, np.inf)
+                with np.errstate(invalid="ignore"):
+                    if objective == "mechanical-work":
+                        rise = c_to - src  # nan where both are invalid
+                        # heading change: the column change plus the corner turn (they cancel when d = 0)
+                        dpsi = (shift + d) * self.step_deg + dtheta
+                        np.add(np.maximum(rise, 0.0), self.epsilon * np.hypot(dk, dpsi)[:, None], out=target)
+                        target[~np.isfinite(rise)] = np.inf
+                    else:  # mean-type: trapezoid of the cost over k (also the tie-break of max); inf if invalid
+                        np.add(c_to, src, out=target)
+                        target *= 0.5 * dk[:, None]
+                if test.size:
+                    ok = np.ones((test.size, na), dtype=bool)
+                    for jn in range(6):
+                        moved = t_to[jn] - self._source(t_pad[jn], t_src[jn], d, t_shift, t_corners, np.nan)
+                        ok &= joint_within_limit(moved, jn, t_limit[:, jn, None])
+                    rows = target[test]
+                    rows[~ok] = np.inf
+                    target[test] = rows
+                any_ok |= bool(target.min() < np.inf)
+            if any_ok:
+                empty_run, used = 0, 2 * size + 1
+            else:
+                empty_run += 1
+            size += 1
+        used = max(used, 1)  # d = 0 at least: a block without any allowed transition is all inf
+        offsets = np.array([0] + [d for sz in range(1, (used + 1) // 2) for d in (sz, -sz)])
+        return offsets, steps[:used]
 
 
-def _forward(grid: RmpGrid, objective: str, epsilon: float, cost: np.ndarray, offsets: np.ndarray,
-             step_all: np.ndarray, first: np.ndarray):
+@dataclass
+class _BackPointers:
+    """Where each state of the forward pass was reached from: the slot of its transition (``pick``, into
+    the offsets of its block), or for the rows after a link the source column itself."""
+
+    pick: np.ndarray  # (nk, na) int16
+    block_offsets: list  # per block: its offsets (D,)
+    linked: dict  # row i+1 after a link -> (na,) source columns (-1: unreachable)
+    shift: np.ndarray
+    turns: dict
+    max_shift: int = 0
+
+    def source(self, i: int, j: int, na: int, circular: bool) -> int:
+        """The column of row i-1 that state (i, j) was reached from."""
+        if i in self.linked:
+            return int(self.linked[i][j])
+        d = int(self.block_offsets[(i - 1) // BLOCK_ROWS][self.pick[i, j]])
+        src = j - int(self.shift[i - 1]) - d
+        return src % na if circular else min(max(src, 0), na - 1)
+
+
+def _forward(grid: RmpGrid, objective: str, epsilon: float, cost: np.ndarray, transitions: Transitions,
+             first: np.ndarray):
     """The forward pass: the best value of every state, row by row from the start columns ``first``.
 
-    Returns (value, second, back, turns): the objective's value per state (and the tie-break of "max"),
-    the column each state is reached from, and the turns in place at the corner stops.
+    Returns (value, second, back): the objective's value per state (and the tie-break of "max"), and the
+    :class:`_BackPointers` with the turns in place at the corner stops.
     """
     space = grid.space
     nk = grid.k.size
     na = _columns(grid)
     circular = grid.circular
-    shift = transition_shifts(grid)
+    shift = transitions.shift
     ar = np.arange(na)
-    src_cache: dict[int, np.ndarray] = {}
     value = np.full((nk, na), np.inf)
-    back = np.full((nk, na), -1, dtype=np.int64)
-    second = np.full((nk, na), np.inf)
+    second = np.full((nk, na), np.inf) if objective == "max" else value[:0]
+    back = _BackPointers(np.zeros((nk, na), dtype=np.int16), [], {}, shift, {})
     if objective == "max":
         value[0, first] = cost[0, first]
         second[0, first] = 0.0
@@ -235,50 +290,73 @@ def _forward(grid: RmpGrid, objective: str, epsilon: float, cost: np.ndarray, of
     edge_of_row = space.task.product.edge_index(grid.k)
     corner_rows = set(np.flatnonzero(edge_of_row[1:] != edge_of_row[:-1]).tolist()) \
         if space.thresholds.corner_stops and space.task.product.stops_at_corners else set()
-    link_rows = set(space.link_rows(grid.k).tolist())
-    turns: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    for i in range(nk - 1):
-        if i in link_rows:
-            value[i + 1], second[i + 1], back[i + 1] = _link_relax(grid, i, value[i], second[i], cost, objective,
-                                                                   epsilon)
-            if not np.isfinite(value[i + 1]).any():
-                raise PlanningError(f"no valid state at the start of the next segment, {space.task.product.where(grid.k[i + 1])}"
-                                    f", to link to from {space.task.product.where(grid.k[i])}", invalid_k_ranges(grid))
-            continue
-        if i in corner_rows:
-            # a stop at the corner: the tool may turn about its axis in place, through valid states
-            sec_row = second[i] if objective == "max" else None
-            new_v, new_s, src, direction = _turn_in_place(value[i], sec_row, cost[i], objective, epsilon,
-                                                          float(np.degrees(grid.dalpha_step)), circular)
-            value[i] = new_v
-            if objective == "max":
-                second[i] = new_s
-            turns[i] = (src, direction)
-        s = src_cache.get(int(shift[i]))
-        if s is None:
-            s = ar[None, :] - shift[i] - offsets[:, None]
-            s = s % na if circular else np.clip(s, 0, na - 1)
-            src_cache[int(shift[i])] = s
-        st = step_all[i]
-        if objective == "max":
-            prim = np.where(np.isfinite(st), np.maximum(value[i][s], cost[i + 1][None, :]), np.inf)
-            best = prim.min(axis=0)
-            sec = np.where(prim <= best * (1 + 1e-12), second[i][s] + st, np.inf)
-            pick = np.argmin(sec, axis=0)
-            value[i + 1] = prim[pick, ar]
-            second[i + 1] = sec[pick, ar]
-        else:
-            cand = value[i][s] + st
-            pick = np.argmin(cand, axis=0)
-            value[i + 1] = cand[pick, ar]
-        back[i + 1] = np.where(np.isfinite(value[i + 1]), s[pick, ar], -1)
-        if not np.isfinite(value[i + 1]).any():
-            ranges = describe_ranges(grid)
-            raise PlanningError(f"no valid motion reaches {space.task.product.where(grid.k[i + 1])} (last reachable: "
-                                f"{space.task.product.where(grid.k[i])})"
-                                + (f"; k ranges with no valid state: {ranges}" if ranges else
-                                   ": the joint speeds needed exceed the robot's limits there"), invalid_k_ranges(grid))
-    return value, second, back, turns
+    link_rows = set(np.flatnonzero(transitions.link).tolist())
+    prod = space.task.product
+
+    def check_reached(i0: int, i1: int) -> None:
+        """Raise for the first row in i0 .. i1 that no valid motion reaches."""
+        alive = np.isfinite(value[i0:i1 + 1]).any(axis=1)
+        if alive.all():
+            return
+        i = i0 + int(np.argmin(alive))
+        if i - 1 in link_rows:
+            raise PlanningError(f"no valid state at the start of the next segment, {prod.where(grid.k[i])}"
+                                f", to link to from {prod.where(grid.k[i - 1])}", invalid_k_ranges(grid))
+        ranges = describe_ranges(grid)
+        raise PlanningError(f"no valid motion reaches {prod.where(grid.k[i])} (last reachable: "
+                            f"{prod.where(grid.k[i - 1])})"
+                            + (f"; k ranges with no valid state: {ranges}" if ranges else
+                               ": the joint speeds needed exceed the robot's limits there"), invalid_k_ranges(grid))
+
+    starts = list(range(0, nk - 1, BLOCK_ROWS))
+    with ThreadPoolExecutor(max_workers=1) as pool:  # the next block's transitions beside this block's pass
+        ahead = [pool.submit(transitions.block, r0, min(r0 + BLOCK_ROWS, nk - 1)) for r0 in starts[:2]]
+        for b, r0 in enumerate(starts):
+            r1 = min(r0 + BLOCK_ROWS, nk - 1)
+            offsets, steps = ahead.pop(0).result()
+            if b + 2 < len(starts):
+                ahead.append(pool.submit(transitions.block, starts[b + 2], min(starts[b + 2] + BLOCK_ROWS, nk - 1)))
+            back.block_offsets.append(offsets)
+            back.max_shift = max(back.max_shift, int(np.max(np.abs(offsets))))
+            src_cache: dict[int, np.ndarray] = {}
+            for i in range(r0, r1):
+                if i in link_rows:
+                    check_reached(r0, i)
+                    value[i + 1], sec, back.linked[i + 1] = _link_relax(grid, i, value[i], second[i] if objective == "max"
+                                                                        else value[i], cost, objective, epsilon)
+                    if objective == "max":
+                        second[i + 1] = sec
+                    continue
+                if i in corner_rows:
+                    # a stop at the corner: the tool may turn about its axis in place, through valid states
+                    sec_row = second[i] if objective == "max" else None
+                    new_v, new_s, src, direction = _turn_in_place(value[i], sec_row, cost[i], objective, epsilon,
+                                                                  transitions.step_deg, circular)
+                    value[i] = new_v
+                    if objective == "max":
+                        second[i] = new_s
+                    back.turns[i] = (src, direction)
+                s = src_cache.get(int(shift[i]))
+                if s is None:
+                    s = ar[None, :] - shift[i] - offsets[:, None]
+                    s = s % na if circular else np.clip(s, 0, na - 1)
+                    src_cache[int(shift[i])] = s
+                st = steps[:, i - r0]
+                if objective == "max":
+                    prim = np.where(np.isfinite(st), np.maximum(value[i][s], cost[i + 1][None, :]), np.inf)
+                    best = prim.min(axis=0)
+                    sec = np.where(prim <= best * (1 + 1e-12), second[i][s] + st, np.inf)
+                    pick = np.argmin(sec, axis=0)
+                    value[i + 1] = prim[pick, ar]
+                    second[i + 1] = sec[pick, ar]
+                else:
+                    cand = value[i][s]
+                    cand += st
+                    pick = cand.argmin(axis=0)
+                    value[i + 1] = cand[pick, ar]
+                back.pick[i + 1] = pick
+            check_reached(r0 + 1, r1)
+    return value, second, back
 
 
 def _link_relax(grid: RmpGrid, i: int, value: np.ndarray, second: np.ndarray, cost: np.ndarray, objective: str,
@@ -313,16 +391,17 @@ def _link_relax(grid: RmpGrid, i: int, value: np.ndarray, second: np.ndarray, co
     return v, np.full(na, np.inf), np.where(np.isfinite(v), src, -1)
 
 
-def _backtrack(grid: RmpGrid, back: np.ndarray, turns: dict, goal: int) -> tuple[np.ndarray, np.ndarray]:
+def _backtrack(grid: RmpGrid, back: _BackPointers, goal: int) -> tuple[np.ndarray, np.ndarray]:
     """(rows, columns) of the path ending at ``goal``, with the columns of each turn at a corner stop."""
     nk = grid.k.size
     na = _columns(grid)
     circular = grid.circular
+    turns = back.turns
     cols = np.empty(nk, dtype=np.int64)
     cols[-1] = goal
     for i in range(nk - 1, 0, -1):
         arrived = int(turns[i][0][cols[i]]) if i in turns else int(cols[i])  # before the turn at a corner
-        cols[i - 1] = back[i, arrived]
+        cols[i - 1] = back.source(i, arrived, na, circular)
     rows_out, cols_out = [], []
     for i in range(nk):
         if i in turns:

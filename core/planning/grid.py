@@ -1,7 +1,9 @@
 """The RMP space sampled on a regular (k, delta_alpha) grid: state costs, joint values and validity."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -25,7 +27,8 @@ class RmpGrid:
     q : (nk, na, 6) float -- joint values (rad), nan where unreachable
     validity : (nk, na) int8 -- :class:`~stiffmill.core.planning.rmp.Validity`
     seconds : float -- time taken to evaluate the grid
-    deviation_product_mm : (nk, na, 3) float or None -- dx in the product frame (feed, contour, depth)
+    deviation_product_mm : (nk, na, 3) float or None -- dx in the product frame (feed, contour, depth);
+        on a refined grid None, and :meth:`deviation_product` refines it on first use
     process_mm : (nk, na) float or None -- |dx| of the process part alone (only when asked for)
     """
 
@@ -38,6 +41,20 @@ class RmpGrid:
     seconds: float
     deviation_product_mm: np.ndarray | None = None
     process_mm: np.ndarray | None = None
+    # on a grid evaluated exactly only on some columns: the deviation in the product frame refined onto
+    # every column when first asked for (:meth:`deviation_product`) -- most objectives never need it
+    refine_deviation_product: Callable[[], np.ndarray] | None = field(default=None, repr=False, compare=False)
+
+    def deviation_product(self) -> np.ndarray | None:
+        """(nk, na, 3) dx in the product frame (feed, contour, depth) in mm, nan where invalid; None if not
+        evaluated."""
+        if self.deviation_product_mm is not None or self.refine_deviation_product is None:
+            return self.deviation_product_mm
+        refined = self.__dict__.get("_deviation_product_refined")
+        if refined is None:
+            refined = self.refine_deviation_product()
+            object.__setattr__(self, "_deviation_product_refined", refined)  # a cache: the grid stays as it was
+        return refined
 
     @property
     def valid(self) -> np.ndarray:
@@ -53,9 +70,10 @@ class RmpGrid:
                 raise InputError("objective", objective, "needs a grid evaluated with the deviation parts "
                                                          "(evaluate_grid(..., parts=True))")
             return self.process_mm
-        if self.deviation_product_mm is None:
+        dev = self.deviation_product()
+        if dev is None:
             raise InputError("objective", objective, "needs the deviation in the product frame on the grid")
-        return np.abs(self.deviation_product_mm[..., 1 if kind == "contour" else 2])
+        return np.abs(dev[..., 1 if kind == "contour" else 2])
 
     @property
     def circular(self) -> bool:
@@ -111,63 +129,81 @@ def evaluate_grid(space: RmpSpace, k_step: float = 1.0, dalpha_step_deg: float =
     process = None
     if s.parts is not None:
         process = np.where(ok, np.linalg.norm(s.parts.process_m, axis=-1).reshape(shape) * 1e3, np.nan)
+    refine_later = None
     if every > 1:
         circular = abs(hi - lo - 2 * np.pi) < 1e-9
-        cost, dev_product, q, validity, process = _refine(every, circular, cost, dev_product, q, validity, process)
-    return RmpGrid(space, k, a, cost, q, validity, time.perf_counter() - t0, dev_product, process)
+        cost, q, validity, process, cubic = _refine(every, circular, cost, q, validity, process)
+        exact_dev, dev_product = dev_product, None
+        refine_later = lambda: cubic(exact_dev)  # noqa: E731 -- most objectives never need it
+    return RmpGrid(space, k, a, cost, q, validity, time.perf_counter() - t0, dev_product, process, refine_later)
 
 
-def _refine(every: int, circular: bool, cost, dev_product, q, validity, process):
+def _neighbours(v: np.ndarray, circular: bool):
+    """(p0, p1, p2, p3) for the intervals b = 0 .. n-2 of the exact columns of v: columns b-1, b, b+1, b+2
+    (wrapped or clamped)."""
+    p1, p2 = v[:, :-1], v[:, 1:]
+    if circular:  # the last exact column is the first
+        body = v[:, :-1]
+        p0 = np.concatenate([body[:, -1:], body[:, :-1]], axis=1)
+        p3 = np.concatenate([v[:, 2:], v[:, 1:2]], axis=1)
+    else:
+        p0 = np.concatenate([v[:, :1], v[:, :-2]], axis=1)
+        p3 = np.concatenate([v[:, 2:], v[:, -1:]], axis=1)
+    return p0, p1, p2, p3
+
+
+def _cubic(v: np.ndarray, every: int, circular: bool, out: np.ndarray) -> None:
+    """The exact columns v (rows, n, ...) onto every column of ``out`` (rows, (n - 1) * every + 1, ...):
+    Catmull-Rom where the four neighbours are finite, linear where only the two are."""
+    p0, p1, p2, p3 = _neighbours(v, circular)
+    out[:, 0:-1:every] = p1  # the exact columns themselves (0 * nan of an invalid neighbour is nan)
+    for r in range(1, every):
+        u = r / every
+        w0, w1, w2, w3 = (-u + 2 * u * u - u ** 3) / 2, (2 - 5 * u * u + 3 * u ** 3) / 2, \
+            (u + 4 * u * u - 3 * u ** 3) / 2, (-u * u + u ** 3) / 2
+        c = w0 * p0 + w1 * p1 + w2 * p2 + w3 * p3
+        bad = ~np.isfinite(c)
+        if bad.any():
+            c[bad] = (p1 + u * (p2 - p1))[bad]
+        out[:, r:-1:every] = c
+    out[:, -1] = v[:, -1]
+
+
+def _linear_angles(v: np.ndarray, every: int, out: np.ndarray) -> None:
+    """Joint values v (rows, n, 6) linearly onto every column of ``out`` (float32), the joints that turn
+    whole turns the short way round (values may leave (-pi, pi]): the motion checks of the DP use them so
+    (0.5 urad of rounding against steps of ~0.02 rad)."""
+    p1, p2 = v[:, :-1], v[:, 1:]
+    d = p2 - p1
+    turn = TURNABLE_JOINTS
+    d[..., turn] -= (2 * np.pi) * np.rint(d[..., turn] / (2 * np.pi))
+    out[:, 0:-1:every] = p1
+    for r in range(1, every):
+        out[:, r:-1:every] = p1 + (r / every) * d
+    out[:, -1] = v[:, -1]
+
+
+def _by_rows(fill, v: np.ndarray, out: np.ndarray, workers: int = 2) -> np.ndarray:
+    """``fill(v[rows], out[rows])`` over bands of rows in ``workers`` threads (numpy releases the GIL on
+    whole-array arithmetic); returns ``out``."""
+    bands = np.array_split(np.arange(v.shape[0]), max(1, min(workers, v.shape[0])))
+    spans = [(int(b[0]), int(b[-1]) + 1) for b in bands if b.size]
+    if len(spans) == 1:
+        fill(v, out)
+        return out
+    with ThreadPoolExecutor(max_workers=len(spans)) as pool:
+        for f in [pool.submit(fill, v[a:b], out[a:b]) for a, b in spans]:
+            f.result()
+    return out
+
+
+def _refine(every: int, circular: bool, cost, q, validity, process):
     """The exact columns (every ``every``-th of the grid) interpolated onto every column.
 
     Column ``b * every + r`` lies at u = r / every between exact columns b and b + 1: for each r the
     weights are scalars, so each output is a few multiply-adds of whole (nk, n - 1) slices."""
     nk, n_exact = cost.shape
     n_fine = (n_exact - 1) * every + 1
-
-    def neighbours(v):
-        """(p0, p1, p2, p3) for the intervals b = 0 .. n-2: columns b-1, b, b+1, b+2 (wrapped or clamped)."""
-        p1, p2 = v[:, :-1], v[:, 1:]
-        if circular:  # the last exact column is the first
-            body = v[:, :-1]
-            p0 = np.concatenate([body[:, -1:], body[:, :-1]], axis=1)
-            p3 = np.concatenate([v[:, 2:], v[:, 1:2]], axis=1)
-        else:
-            p0 = np.concatenate([v[:, :1], v[:, :-2]], axis=1)
-            p3 = np.concatenate([v[:, 2:], v[:, -1:]], axis=1)
-        return p0, p1, p2, p3
-
-    def cubic(v):
-        """Catmull-Rom where the four neighbours are finite, linear where only the two are."""
-        out = np.empty((nk, n_fine) + v.shape[2:], dtype=v.dtype)
-        p0, p1, p2, p3 = neighbours(v)
-        out[:, 0:-1:every] = p1  # the exact columns themselves (0 * nan of an invalid neighbour is nan)
-        for r in range(1, every):
-            u = r / every
-            w0, w1, w2, w3 = (-u + 2 * u * u - u ** 3) / 2, (2 - 5 * u * u + 3 * u ** 3) / 2, \
-                (u + 4 * u * u - 3 * u ** 3) / 2, (-u * u + u ** 3) / 2
-            c = w0 * p0 + w1 * p1 + w2 * p2 + w3 * p3
-            bad = ~np.isfinite(c)
-            if bad.any():
-                c[bad] = (p1 + u * (p2 - p1))[bad]
-            out[:, r:-1:every] = c
-        out[:, -1] = v[:, -1]
-        return out
-
-    def linear_angles(v):
-        """Linear, the joints that turn whole turns the short way round (values may leave (-pi, pi]), in
-        single precision: the motion checks of the DP use them so (0.5 urad against steps of ~0.02 rad)."""
-        out = np.empty((nk, n_fine, 6), dtype=np.float32)
-        p1, p2 = v[:, :-1], v[:, 1:]
-        d = p2 - p1
-        turn = TURNABLE_JOINTS
-        d[..., turn] -= (2 * np.pi) * np.rint(d[..., turn] / (2 * np.pi))
-        out[:, 0:-1:every] = p1
-        for r in range(1, every):
-            out[:, r:-1:every] = p1 + (r / every) * d
-        out[:, -1] = v[:, -1]
-        return out
-
     fine_validity = np.empty((nk, n_fine), dtype=validity.dtype)
     v1, v2 = validity[:, :-1], validity[:, 1:]
     between = np.where((v1 == Validity.VALID) & (v2 == Validity.VALID), Validity.VALID, np.maximum(v1, v2))
@@ -176,15 +212,14 @@ def _refine(every: int, circular: bool, cost, dev_product, q, validity, process)
         fine_validity[:, r:-1:every] = between
     fine_validity[:, -1] = validity[:, -1]
     ok = fine_validity == Validity.VALID
-    cost_f = cubic(cost)
-    cost_f[~ok] = np.nan
-    dev_f = cubic(dev_product)
-    dev_f[~ok] = np.nan
-    proc_f = None
-    if process is not None:
-        proc_f = cubic(process)
-        proc_f[~ok] = np.nan
-    return cost_f, dev_f, linear_angles(q), fine_validity, proc_f
+
+    def cubic(v):
+        out = _by_rows(lambda a, o: _cubic(a, every, circular, o), v, np.empty((nk, n_fine) + v.shape[2:], v.dtype))
+        out[~ok] = np.nan
+        return out
+
+    q_f = _by_rows(lambda a, o: _linear_angles(a, every, o), q, np.empty((nk, n_fine, 6), dtype=np.float32))
+    return cubic(cost), q_f, fine_validity, (None if process is None else cubic(process)), cubic
 
 
 def invalid_k_ranges(grid: RmpGrid) -> list[tuple[float, float, str]]:

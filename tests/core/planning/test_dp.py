@@ -137,3 +137,59 @@ def test_a_turn_at_a_corner_stop_when_the_way_on_needs_it(grid, space):
     no_stops = dc_replace(blocked, space=RmpSpace(space.task, space.configuration, ValidityThresholds(corner_stops=False)))
     with pytest.raises(PlanningError, match="no valid motion reaches k = 101"):
         plan_dp(no_stops, "mean")
+
+
+def _transitions_by_brute_force(grid, tr, rows, d):
+    """Rows i -> i + 1 with column change d, each transition on its own, by fancy indexing in float32
+    arithmetic: (allowed (rows, na), mean-type step cost (rows, na))."""
+    from stiffmill.core.planning.rmp import TURNABLE_JOINTS
+
+    na = tr.na
+    i = np.asarray(rows)[:, None]
+    j = np.arange(na)[None, :]
+    src = j - tr.shift[i] - d
+    inside = (src >= 0) & (src < na)
+    src = src % na if grid.circular else np.clip(src, 0, na - 1)
+    q = np.asarray(grid.q[:, :na], dtype=np.float32)
+    moved = q[i + 1, j] - q[i, src]  # (rows, na, 6)
+    two_pi = np.float32(2 * np.pi)
+    moved[..., TURNABLE_JOINTS] -= two_pi * np.rint(moved[..., TURNABLE_JOINTS] / two_pi)
+    joints_ok = np.all(np.abs(moved) <= tr.limit[i] + 1e-9, axis=-1)
+    c = tr.cost
+    allowed = (inside | grid.circular) & np.isfinite(c[i, src]) & np.isfinite(c[i + 1, j]) & joints_ok
+    return allowed, 0.5 * (c[i + 1, j] + c[i, src]) * tr.dk[i]
+
+
+@pytest.mark.parametrize("tight", [False, True])
+@pytest.mark.parametrize("bound", [None, 3])
+def test_transitions_of_a_block_equal_a_test_of_every_transition(grid, tight, bound):
+    """The DP's blocks of transitions (the row test that clears whole rows, the transition-by-transition
+    test of the rest, corners) against every transition tested on its own. The example's sound bound
+    (~125 columns) leaves every row to the one-by-one test; a bound of 3 (a toolpath's turn cap) lets the
+    row test clear most rows. ``tight`` cuts the joint limits to the median joint change, so that the row
+    test fails and many transitions are refused."""
+    from stiffmill.core.planning.dp import Transitions
+
+    tr = Transitions(grid, "mean", 1e-4)
+    if bound is not None:
+        tr.bound, tr.w = bound, bound
+    if tight:
+        moved = np.abs(np.diff(np.asarray(grid.q[:, :tr.na], dtype=np.float32), axis=0))
+        tr.limit = np.nanmedian(moved, axis=1).astype(np.float32)
+    nk = grid.k.size
+    checked = refused = 0
+    for r0 in range(0, nk - 1, 97):  # blocks of an odd size, corners inside
+        r1 = min(r0 + 97, nk - 1)
+        rows = np.arange(r0, r1)
+        offsets, steps = tr.block(r0, r1)
+        for slot, d in enumerate(offsets):
+            allowed, cost = _transitions_by_brute_force(grid, tr, rows, int(d))
+            got = steps[slot]
+            np.testing.assert_array_equal(np.isfinite(got), allowed, err_msg=f"rows {r0}..{r1}, d = {d}")
+            np.testing.assert_allclose(got[allowed], cost[allowed], rtol=1e-12)
+            checked += allowed.sum()
+            refused += (~allowed & np.isfinite(cost)).sum()
+        size = (offsets.size + 1) // 2  # the stopping rule: two sizes beyond the last allowed admit none
+        for d in [e for sz in (size, size + 1) if sz <= tr.bound for e in (sz, -sz)]:
+            assert not _transitions_by_brute_force(grid, tr, rows, d)[0].any()
+    assert checked > 0 and (refused > 0 or not tight)
