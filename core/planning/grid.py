@@ -4,6 +4,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -133,8 +134,7 @@ def evaluate_grid(space: RmpSpace, k_step: float = 1.0, dalpha_step_deg: float =
     if every > 1:
         circular = abs(hi - lo - 2 * np.pi) < 1e-9
         cost, q, validity, process, cubic = _refine(every, circular, cost, q, validity, process)
-        exact_dev, dev_product = dev_product, None
-        refine_later = lambda: cubic(exact_dev)  # noqa: E731 -- most objectives never need it
+        refine_later, dev_product = partial(cubic, dev_product), None  # most objectives never need it
     return RmpGrid(space, k, a, cost, q, validity, time.perf_counter() - t0, dev_product, process, refine_later)
 
 
@@ -213,13 +213,16 @@ def _refine(every: int, circular: bool, cost, q, validity, process):
     fine_validity[:, -1] = validity[:, -1]
     ok = fine_validity == Validity.VALID
 
-    def cubic(v):
-        out = _by_rows(lambda a, o: _cubic(a, every, circular, o), v, np.empty((nk, n_fine) + v.shape[2:], v.dtype))
-        out[~ok] = np.nan
-        return out
-
     q_f = _by_rows(lambda a, o: _linear_angles(a, every, o), q, np.empty((nk, n_fine, 6), dtype=np.float32))
+    cubic = partial(_refined, every=every, circular=circular, ok=ok)
     return cubic(cost), q_f, fine_validity, (None if process is None else cubic(process)), cubic
+
+
+def _refined(v: np.ndarray, every: int, circular: bool, ok: np.ndarray) -> np.ndarray:
+    """The exact columns v (nk, n, ...) cubic onto every column, nan where the fine validity ``ok`` is not."""
+    out = _by_rows(lambda a, o: _cubic(a, every, circular, o), v, np.empty(ok.shape + v.shape[2:], v.dtype))
+    out[~ok] = np.nan
+    return out
 
 
 def invalid_k_ranges(grid: RmpGrid) -> list[tuple[float, float, str]]:

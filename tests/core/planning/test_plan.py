@@ -187,3 +187,19 @@ def test_never_worse_than_the_best_constant_heading_on_a_triangle(square, object
     const = plan.baselines["constant_heading"]
     assert plan.path.valid and const.valid
     assert plan.path.objective_value(objective) <= const.objective_value(objective) + 1e-9
+
+
+def test_a_grid_refined_from_exact_columns_pickles_and_refines_its_product_frame_deviation_on_demand(space):
+    """T-RRT sends the grid to its child process: a refined grid must pickle; its deviation in the product
+    frame (refined only when an objective asks) equals the exact one on the exact columns."""
+    import pickle
+
+    from stiffmill.core.planning import evaluate_grid
+
+    coarse = evaluate_grid(space, 10.0, 1.0, exact_dalpha_step_deg=12.0)
+    exact = evaluate_grid(space, 10.0, 12.0)
+    assert coarse.deviation_product_mm is None  # not refined until asked
+    back = pickle.loads(pickle.dumps(coarse))
+    np.testing.assert_array_equal(back.deviation_product(), coarse.deviation_product())
+    np.testing.assert_allclose(coarse.deviation_product()[:, ::12], exact.deviation_product_mm, atol=1e-9)
+    np.testing.assert_allclose(coarse.state_cost_of("contour")[:, ::12], exact.state_cost_of("contour"), atol=1e-9)
