@@ -30,10 +30,20 @@ def _name(s: str) -> str:
 def frame_texts(t_mm: np.ndarray) -> list[str]:
     """KRL FRAME aggregates {X, Y, Z, A, B, C} (mm, deg) of (N, 4, 4) transforms in mm, the angles in one
     vectorised pass."""
+    return _pose_texts(t_mm, "{X %.4f,Y %.4f,Z %.4f,A %.4f,B %.4f,C %.4f}")
+
+
+def _pose_texts(t_mm: np.ndarray, fmt: str, *columns) -> list[str]:
+    """``fmt`` % (X, Y, Z, A, B, C, *columns' values) for each of (N, 4, 4) transforms in mm: one ``%``-format
+    over all of them (``'%.4f' % x`` is ``f'{x:.4f}'``)."""
     t = np.asarray(t_mm, dtype=float).reshape(-1, 4, 4)
     abc = rad_to_deg(euler_zyx_from_matrix(t[:, :3, :3]))
-    rows = np.concatenate([t[:, :3, 3], abc], axis=1).tolist()
-    return [f"{{X {x:.4f},Y {y:.4f},Z {z:.4f},A {a:.4f},B {b:.4f},C {c:.4f}}}" for x, y, z, a, b, c in rows]
+    n = min([t.shape[0], *(len(col) for col in columns)])  # as zip: the shortest
+    cells = np.empty((n, 6 + len(columns)), dtype=object)
+    cells[:, :3], cells[:, 3:6] = t[:n, :3, 3], abc[:n]
+    for j, col in enumerate(columns):
+        cells[:, 6 + j] = col[:n]
+    return ((fmt + "\n") * n % tuple(cells.ravel().tolist())).split("\n")[:-1]
 
 
 def frame_text(t_mm: np.ndarray) -> str:
@@ -43,8 +53,10 @@ def frame_text(t_mm: np.ndarray) -> str:
 
 def e6pos_texts(t_mm: np.ndarray, status: int, turn) -> list[str]:
     """E6POS aggregates (a FRAME with Status, Turn and no external axes) of (N, 4, 4) transforms in mm."""
-    return [f"{text[:-1]},S {status},T {int(tn)},E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}}"
-            for text, tn in zip(frame_texts(t_mm), np.atleast_1d(np.asarray(turn)).tolist())]
+    turn = [int(tn) for tn in np.atleast_1d(np.asarray(turn)).tolist()]
+    fmt = "{X %.4f,Y %.4f,Z %.4f,A %.4f,B %.4f,C %.4f,S " + f"{status}".replace("%", "%%") + \
+          ",T %d,E1 0.0,E2 0.0,E3 0.0,E4 0.0,E5 0.0,E6 0.0}"
+    return _pose_texts(t_mm, fmt, turn)
 
 
 def e6pos_text(t_mm: np.ndarray, status: int, turn: int) -> str:
@@ -119,9 +131,12 @@ def krl_program(plan: Plan, name: str = "stiffmill", approach_mm: float = 50.0, 
         t[:3, 3] -= tool_axis[i] * mm
         return t
 
-    stop_idx = {i for i in range(1, k.size) if k[i] == k[i - 1]}
-    stop_idx |= {i - 1 for i in stop_idx}
-    link_to = set((np.flatnonzero(task.product.links_between(k)) + 1).tolist())
+    n = k.size
+    stop = np.zeros(n, dtype=bool)  # exact stops: both samples of a turn in place at a corner
+    stop[1:] = k[1:] == k[:-1]
+    stop[:-1] |= stop[1:].copy()
+    link_to = np.zeros(n + 1, dtype=bool)  # i: the move to sample i is a link between toolpath segments
+    link_to[np.flatnonzero(task.product.links_between(k)) + 1] = True
     feeds = _feeds_m_s(plan, k)
     inline = k.size > MAX_DAT_POINTS
     base = plan.baseline
@@ -145,29 +160,36 @@ def krl_program(plan: Plan, name: str = "stiffmill", approach_mm: float = 50.0, 
         dat += [f"DECL E6POS XP{i + 1}={text}" for i, text in enumerate(texts)]
     dat.append("ENDDAT")
 
-    def pos(i: int) -> str:
-        return texts[i] if inline else f"XP{i + 1}"
-
+    pos = texts if inline else [f"XP{i + 1}" for i in range(n)]
     src = ["&ACCESS RVP", "&REL 1", f"DEF {prog}( )", *head,
            "  $BASE = SM_BASE", "  $TOOL = SM_TOOL", "  $ADVANCE = 3",
            f"  $VEL.CP = {rapid_m_s:g}", "  PTP XSM_APPROACH",
-           f"  $VEL.CP = {plunge_m_s:g} ; plunge (m/s)", f"  LIN {pos(0)}",
-           f"  $VEL.CP = {feeds[min(1, k.size - 1)]:g} ; programmed feed (m/s)", f"  $APO.CDIS = {approximation_mm:g}"]
-    speed = feeds[min(1, k.size - 1)]
-    for i in range(1, k.size):
-        if i in link_to:  # leave the part, move above the next cut, plunge
+           f"  $VEL.CP = {plunge_m_s:g} ; plunge (m/s)", f"  LIN {pos[0]}",
+           f"  $VEL.CP = {feeds[min(1, n - 1)]:g} ; programmed feed (m/s)", f"  $APO.CDIS = {approximation_mm:g}"]
+    # each sample's LIN in one %-format: exact where the plan stops, at the end and before a link
+    exact = stop.copy()
+    exact[-1:] = True
+    exact |= link_to[1:]
+    cells = np.empty((n, 4), dtype=object)
+    cells[:, 0] = pos
+    cells[:, 1] = np.where(exact, "", " C_DIS")
+    cells[:, 2] = k
+    cells[:, 3] = np.where(stop, " stop: turn the spindle", "")
+    lin = ("  LIN %s%s ; k %g%s\n" * n % tuple(cells.ravel().tolist())).split("\n")
+    feed, link = feeds.tolist(), link_to.tolist()
+    speed = feed[min(1, n - 1)]
+    for i in range(1, n):
+        if link[i]:  # leave the part, move above the next cut, plunge
             src += [f"  $VEL.CP = {rapid_m_s:g}", f"  LIN {e6pos_text(above(i - 1), status, int(turn[i - 1]))} ; retract",
                     f"  LIN {e6pos_text(above(i), status, int(turn[i]))} ; link",
                     f"  LIN {e6pos_text(above(i, clearance_mm), status, int(turn[i]))} ; approach",
-                    f"  $VEL.CP = {plunge_m_s:g} ; plunge (m/s)", f"  LIN {pos(i)} ; k {k[i]:g} segment start",
-                    f"  $VEL.CP = {feeds[min(i + 1, k.size - 1)]:g} ; programmed feed (m/s)"]
-            speed = feeds[min(i + 1, k.size - 1)]
+                    f"  $VEL.CP = {plunge_m_s:g} ; plunge (m/s)", f"  LIN {pos[i]} ; k {k[i]:g} segment start",
+                    f"  $VEL.CP = {feed[min(i + 1, n - 1)]:g} ; programmed feed (m/s)"]
+            speed = feed[min(i + 1, n - 1)]
             continue
-        if abs(feeds[i] - speed) > 1e-12:
-            src.append(f"  $VEL.CP = {feeds[i]:g} ; programmed feed (m/s)")
-            speed = feeds[i]
-        exact = i in stop_idx or i == k.size - 1 or (i + 1) in link_to
-        comment = f" ; k {k[i]:g}" + (" stop: turn the spindle" if i in stop_idx else "")
-        src.append(f"  LIN {pos(i)}{'' if exact else ' C_DIS'}{comment}")
+        if abs(feed[i] - speed) > 1e-12:
+            src.append(f"  $VEL.CP = {feed[i]:g} ; programmed feed (m/s)")
+            speed = feed[i]
+        src.append(lin[i])
     src += [f"  $VEL.CP = {min(rapid_m_s, 0.05):g}", "  LIN XSM_RETRACT", "END"]
     return "\n".join(src) + "\n", "\n".join(dat) + "\n"

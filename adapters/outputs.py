@@ -21,7 +21,7 @@ from stiffmill.core.errors import InputError
 from stiffmill.core.planning.plan import Plan
 from stiffmill.core.product import ProductModel
 
-from .plan_json import plan_json, plan_to_dict
+from .plan_json import plan_json_text
 from .units import m_to_mm, rad_to_deg
 
 __all__ = ["program_name", "joints_csv", "costmap_npz", "plan_files", "write_outputs", "pack_files", "unpack_files",
@@ -66,13 +66,29 @@ def joints_csv(plan: Plan) -> str:
     path_mm = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(tcp_mm, axis=0), axis=1))])
     table = np.column_stack([rad_to_deg(p.dalpha), rad_to_deg(p.q), p.cost_mm, m_to_mm(p.deviation_m),
                              path_time_s(plan), path_mm])
-    buf = io.StringIO()
-    np.savetxt(buf, table, fmt="%.6f", delimiter=",")
-    rows = buf.getvalue().replace("nan", "").splitlines()
-    if toolpath:
-        ops = [prod.toolpath.segments[m].operation.replace(",", " ") for m in prod.edge_index(p.k).tolist()]
-        return head + "".join(f"{k:.6f},{row},{op}\n" for k, row, op in zip(p.k.tolist(), rows, ops))
-    return head + "".join(f"{k:.6g},{row}\n" for k, row in zip(p.k.tolist(), rows))
+    ops = ([prod.toolpath.segments[m].operation.replace(",", " ") for m in prod.edge_index(p.k).tolist()]
+           if toolpath else None)
+    return head + _csv_rows(np.asarray(p.k, dtype=float), table, ops, "%.6f" if toolpath else "%.6g")
+
+
+def _csv_rows(k: np.ndarray, table: np.ndarray, ops: list[str] | None, k_fmt: str) -> str:
+    """Rows ``k,<table's cells as %.6f, empty where nan>[,op]``: the text of ``np.savetxt(fmt="%.6f")`` with
+    its nans blanked, in one ``%``-format over the whole table (savetxt formats row by row)."""
+    n, m = table.shape
+    if n == 0:
+        return ""
+    cells = np.empty((n, m + 1 + (ops is not None)), dtype=object)
+    cells[:, 0] = k.tolist()
+    cells[:, 1:m + 1] = table
+    if ops is not None:
+        cells[:, m + 1] = ops
+    tail = ",%s\n" if ops is not None else "\n"
+    rows = [",".join([k_fmt] + ["%.6f"] * m) + tail] * n
+    blank = np.zeros(cells.shape, dtype=bool)  # unreachable samples: their undefined cells empty
+    blank[:, 1:m + 1] = np.isnan(table)
+    for i in np.flatnonzero(blank.any(axis=1)).tolist():
+        rows[i] = ",".join([k_fmt] + ["" if b else "%.6f" for b in blank[i, 1:m + 1].tolist()]) + tail
+    return "".join(rows) % tuple(cells[~blank].tolist())
 
 
 def costmap_npz(plan: Plan) -> bytes:
@@ -101,7 +117,7 @@ def plan_files(plan: Plan, name: str = "stiffmill", timings: dict | None = None,
     from .plots import costmap_png, deviation_png
 
     src, dat = krl_program(plan, name, rapid_m_s=getattr(plan.task.product, "rapid_m_s", 0.2))
-    return {"plan.json": plan_json(plan_to_dict(plan, timings, warnings=warnings)), "joints.csv": joints_csv(plan),
+    return {"plan.json": plan_json_text(plan, timings, warnings=warnings), "joints.csv": joints_csv(plan),
             f"{name}.src": src, f"{name}.dat": dat, "costmap.npz": costmap_npz(plan),
             "costmap.png": costmap_png(plan), "deviation.png": deviation_png(plan)}
 

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+import secrets
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +18,7 @@ from stiffmill.core.product import ProductModel
 
 from .units import m_to_mm, rad_to_deg
 
-__all__ = ["SCHEMA", "SCHEMA_PATH", "plan_to_dict", "plan_json"]
+__all__ = ["SCHEMA", "SCHEMA_PATH", "plan_to_dict", "plan_json", "plan_json_text"]
 
 SCHEMA = "stiffmill.plan/1"
 SCHEMA_PATH = Path(__file__).parent / "schemas" / "plan.schema.json"
@@ -27,10 +29,113 @@ def _num(x) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def _mm_frames(t: np.ndarray) -> list:
+class _Numbers:
+    """An array of the document, rounded to ``digits``: nested lists of floats in JSON, ``null`` where not
+    finite when ``nulls`` (else such a value is an error, as ``json.dumps(allow_nan=False)`` has it).
+
+    :func:`plan_json` writes it as the text ``json.dumps`` gives its :meth:`tolist` (one ``%``-format over the
+    whole array, a few times faster than the encoder's repr of each float); :func:`plan_to_dict` holds lists.
+    """
+
+    __slots__ = ("a", "digits", "nulls")
+
+    def __init__(self, a, digits: int = 9, nulls: bool = True):
+        self.a, self.digits, self.nulls = np.round(np.asarray(a, dtype=float), digits), digits, nulls
+
+    def tolist(self) -> list:
+        return _listed(self.a, self.nulls)
+
+    def json(self) -> str:
+        """The array as compact JSON text, character for character ``json.dumps(self.tolist())``'s."""
+        return _numbers_json(self.a, self.digits, self.nulls)
+
+
+def _listed(a: np.ndarray, nulls: bool) -> list:
+    bad = ~np.isfinite(a) if nulls else None
+    if bad is None or not bad.any():
+        return a.tolist()
+    b = a.astype(object)
+    b[bad] = None
+    return b.tolist()
+
+
+def _numbers_json(r: np.ndarray, digits: int, nulls: bool) -> str:
+    """JSON text of an array already rounded to ``digits`` decimals (``np.round``), as the json module writes
+    its floats (``float.__repr__``: the shortest text that reads back the same), compact.
+
+    Where a float's spacing is well below 10**-digits (|r| < 2**49 * 10**-digits) that text is the value
+    to the decimals of its integer y = rint(|r| * 10**digits) without y's trailing zeros (at least one):
+    one ``%``-format over the whole array, ``'%.{d}f'`` from 1 up, ``'0.%0{d}d'`` of y below 1 (an int
+    formats faster than a float), 0 and 1 (and their negatives) literally; except below 1e-4, which repr
+    writes with an exponent. Those, larger values and non-finite ones (``null``) are written one by one.
+    """
+    if r.ndim == 0 or r.size == 0:
+        return json.dumps(_listed(r, nulls), separators=(",", ":"), allow_nan=False)
+    flat = r.ravel()
+    mag = np.abs(flat)
+    fixed = (mag < 2.0 ** 49 * 10.0 ** -digits) & ((mag >= 1e-4) | (flat == 0))  # False where nan
+    dec = np.where(fixed, digits, 0)
+    idx = np.flatnonzero(fixed)
+    y = np.rint(mag[idx] * 10.0 ** digits)  # the exact integer of the rounding
+    for d in range(digits - 1, 0, -1):  # one decimal less while y ends in 0 (y / 10 exact; no np.fmod: slow)
+        y = y / 10.0
+        keep = np.flatnonzero(y == np.floor(y))
+        idx, y = idx[keep], y[keep]
+        if not idx.size:
+            break
+        dec[idx] = d
+    # how each number is written: 0 one by one ('%s'), 1-4 the literals, then '%.{d}f', '0.%0{d}d', '-0.%0{d}d'
+    literals = ["0.0", "-0.0", "1.0", "-1.0"]
+    neg = np.signbit(flat)
+    below = fixed & (mag < 1)
+    kind = np.where(fixed, np.where(below, np.where(neg, 4 + 2 * digits, 4 + digits), 4) + dec, 0)
+    for code, value in ((1, 0.0), (3, 1.0)):  # 0.0 -0.0, 1.0 -1.0
+        at = mag == value
+        kind[at] = code + neg[at]
+    written = kind > 4
+    frac = np.flatnonzero(below & written)
+    # the separator after each number: j = how many trailing axes end at it -> "]" * j + "," + "[" * j
+    nd = r.ndim
+    ends = np.zeros(r.shape, dtype=np.int64)
+    run = np.ones(r.shape, dtype=bool)
+    for ax in range(nd - 1, -1, -1):
+        last = np.zeros(r.shape[ax], dtype=bool)
+        last[-1] = True
+        run = run & last.reshape((-1,) + (1,) * (nd - 1 - ax))
+        ends += run
+    specs = ["%s", *literals, *(f"%.{d}f" for d in range(1, digits + 1)),
+             *(f"0.%0{d}d" for d in range(1, digits + 1)), *(f"-0.%0{d}d" for d in range(1, digits + 1))]
+    table = np.array([spec + ("]" * j + "," + "[" * j if j < nd else "]" * nd) for spec in specs
+                      for j in range(nd + 1)], dtype=object)
+    template = "[" * nd + "".join(table[kind * (nd + 1) + ends.ravel()].tolist())
+    values = flat.astype(object)
+    values[frac] = (np.rint(mag[frac] * 10.0 ** digits) / 10.0 ** (digits - dec[frac])).astype(np.int64)
+    one = np.flatnonzero(kind == 0)
+    if one.size:
+        v = flat[one]
+        finite = np.isfinite(v)
+        if not nulls and not finite.all():
+            raise ValueError(f"Out of range float values are not JSON compliant: {v[~finite][0]!r}")
+        values[one[finite]] = list(map(float.__repr__, v[finite].tolist()))
+        values[one[~finite]] = "null"
+    return template % tuple(values[(kind == 0) | written].tolist())
+
+
+def _plain(doc):
+    """A document with its :class:`_Numbers` as lists."""
+    if isinstance(doc, _Numbers):
+        return doc.tolist()
+    if isinstance(doc, dict):
+        return {k: _plain(v) for k, v in doc.items()}
+    if isinstance(doc, list):
+        return [_plain(v) for v in doc]
+    return doc
+
+
+def _mm_frames(t: np.ndarray) -> _Numbers:
     t = np.array(t, dtype=float)
     t[..., :3, 3] = m_to_mm(t[..., :3, 3])
-    return np.round(t, 9).tolist()
+    return _Numbers(t, 9, nulls=False)
 
 
 def _figures(path: EvaluatedPath) -> dict:
@@ -46,18 +151,12 @@ def _figures(path: EvaluatedPath) -> dict:
                               for name in PART_NAMES if name != "total"}}
 
 
-def _rows(a: np.ndarray, digits: int = 9) -> list:
-    """An array as nested lists of numbers rounded to ``digits``, None where not finite (vectorised)."""
-    a = np.round(np.asarray(a, dtype=float), digits)
-    bad = ~np.isfinite(a)
-    if not bad.any():
-        return a.tolist()
-    b = a.astype(object)
-    b[bad] = None
-    return b.tolist()
+def _rows(a: np.ndarray, digits: int = 9) -> _Numbers:
+    """An array as nested lists of numbers rounded to ``digits``, None where not finite."""
+    return _Numbers(a, digits)
 
 
-def _vectors(a: np.ndarray | None) -> list:
+def _vectors(a: np.ndarray | None) -> list | _Numbers:
     return [] if a is None else _rows(m_to_mm(a))
 
 
@@ -111,6 +210,17 @@ def plan_to_dict(plan: Plan, timings: dict | None = None, warnings: list[str] | 
     ``timings`` are added to the plan's own; ``warnings`` (the import's) are recorded as ``warnings``.
     The planning grid is not in it: :func:`~stiffmill.adapters.outputs.costmap_npz` writes it.
     """
+    return _plain(_document(plan, timings, warnings))
+
+
+def plan_json_text(plan: Plan, timings: dict | None = None, warnings: list[str] | None = None) -> str:
+    """The plan's ``plan.json``: the text of ``plan_json(plan_to_dict(plan, timings, warnings))``, its
+    arrays written straight from numpy (a 26,000-sample toolpath: 0.9 s instead of 1.6)."""
+    return plan_json(_document(plan, timings, warnings))
+
+
+def _document(plan: Plan, timings: dict | None, warnings: list[str] | None) -> dict:
+    """:func:`plan_to_dict`'s document with its large arrays as :class:`_Numbers`."""
     from .krl import status_turn
 
     task, path, opts = plan.task, plan.path, plan.options
@@ -154,7 +264,7 @@ def plan_to_dict(plan: Plan, timings: dict | None = None, warnings: list[str] | 
         "configuration": {"status": status, "turn": turn},
         "flange_to_tcp": _mm_frames(task.resource.tool.flange_to_tcp),
         "tcp_frames": _mm_frames(path.tcp_frames),
-        "process_force_n": np.round(path.force_base_n, 9).tolist(),
+        "process_force_n": _Numbers(path.force_base_n, 9, nulls=False),
         "tcp_deviation_parts_mm": {"offset": _vectors(path.parts.offset_m), "weight": _vectors(path.parts.weight_m),
                                    "process": _vectors(path.parts.process_m)},
         "timings": all_timings,
@@ -178,5 +288,19 @@ def plan_to_dict(plan: Plan, timings: dict | None = None, warnings: list[str] | 
 
 
 def plan_json(doc: dict) -> str:
-    """A plan document as JSON text."""
-    return json.dumps(doc, separators=(",", ":"), allow_nan=False)
+    """A plan document as JSON text (compact; arrays held as :class:`_Numbers` written from numpy)."""
+    arrays: list[str] = []
+    mark = f"@stiffmill-array-{secrets.token_hex(8)}-"
+
+    def placeholder(obj):
+        if not isinstance(obj, _Numbers):
+            raise TypeError(f"Object of type {type(obj).__name__} is not JSON serializable")
+        arrays.append(obj.json())
+        return f"{mark}{len(arrays) - 1}@"
+
+    text = json.dumps(doc, separators=(",", ":"), allow_nan=False, default=placeholder)
+    if not arrays:
+        return text
+    parts = re.split(f'"{re.escape(mark)}([0-9]+)@"', text)
+    parts[1::2] = [arrays[int(i)] for i in parts[1::2]]
+    return "".join(parts)

@@ -34,28 +34,67 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
-def _thin(x, *ys, most: int = 4000):
-    """Every n-th sample of long lines (a toolpath's tens of thousands) for a picture ~1100 px wide;
-    the last one kept. Short lines are returned whole."""
-    x = np.asarray(x, dtype=float)
-    if x.size <= most:
-        return (x, *(np.asarray(y) for y in ys))
-    idx = np.unique(np.append(np.arange(0, x.size, int(np.ceil(x.size / most))), x.size - 1))
-    return (x[idx], *(np.asarray(y)[idx] for y in ys))
+def _thin(x, y, columns: int):
+    """A long line (a toolpath's tens of thousands of samples) as the picture's pixels show it: in each of
+    ``columns`` bins of x (the axes' width in pixels), the samples at its least and greatest y in their
+    order, each bin's first and last, and the ends of every gap (nan); short lines are returned whole."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    if x.size <= 4 * columns:
+        return x, y
+    span = np.nanmax(x) - np.nanmin(x)
+    col = np.floor((x - np.nanmin(x)) / (span if span > 0 else 1.0) * columns)
+    gap = np.isnan(y) | np.isnan(col)
+    run = np.concatenate([[0], np.cumsum((col[1:] != col[:-1]) | (gap[1:] != gap[:-1]))])  # bins, gaps apart
+    keep = np.zeros(x.size, dtype=bool)
+    change = np.flatnonzero(run[1:] != run[:-1])
+    keep[[0, -1]] = True
+    keep[change] = keep[change + 1] = True
+    starts = np.concatenate([[0], change + 1])
+    for extreme in (np.fmin, np.fmax):  # each run's first sample at its least and at its greatest y
+        hit = np.flatnonzero(y == extreme.reduceat(y, starts)[run])  # none in a gap
+        keep[hit[np.concatenate([[True], run[hit][1:] != run[hit][:-1]])[:hit.size]]] = True
+    return x[keep], y[keep]
 
 
 def _wrap_breaks(k, a_deg):
-    """Insert gaps where delta-alpha wraps around +-180 so lines do not cross the picture."""
+    """Insert gaps (a nan at the next sample's k) where delta-alpha wraps around +-180 so lines do not
+    cross the picture."""
     k, a = np.asarray(k, dtype=float), np.asarray(a_deg, dtype=float)
     jumps = np.flatnonzero(np.abs(np.diff(a)) > 180)
-    return np.insert(k, jumps + 1, np.nan), np.insert(a, jumps + 1, np.nan)
+    return np.insert(k, jumps + 1, k[jumps + 1]), np.insert(a, jumps + 1, np.nan)
 
 
-def _corners(ax, plan: Plan):
-    """Lines at the corners of the edges, or at the links between toolpath segments (at most 200)."""
-    ck = np.asarray(plan.task.product.corner_k)
-    for k in ck[:: max(1, ck.size // 200)]:
-        ax.axvline(k, color="k", lw=0.6, alpha=0.5)
+def _line(ax, x, y, **style):
+    """``ax.plot`` of a line thinned to the axes' pixels."""
+    return ax.plot(*_thin(x, y, int(ax.bbox.width)), **style)
+
+
+def _corners(ax, plan: Plan) -> np.ndarray:
+    """Lines at the corners of the edges, or at the links between toolpath segments (at most 200); their k."""
+    ck = np.asarray(plan.task.product.corner_k, dtype=float)
+    ck = ck[:: max(1, ck.size // 200)]
+    _vertical_lines(ax, ck)
+    return ck
+
+
+def _vertical_lines(ax, k) -> None:
+    """Thin lines across the axes at ``k`` as ``axvline`` draws them, in one collection (not an artist each)."""
+    from matplotlib.collections import LineCollection
+
+    lines = LineCollection([[(x, 0.0), (x, 1.0)] for x in np.asarray(k, dtype=float).tolist()], colors="k",
+                           linewidths=0.6, alpha=0.5, transform=ax.get_xaxis_transform(), zorder=2)
+    ax.add_collection(lines, autolim=False)  # x in data, y across the axes; the k range is the lines'
+
+
+def _pixels(cost: np.ndarray, ax) -> np.ndarray:
+    """The grid's rows (k) that ``imshow``'s nearest resampling shows in the axes' pixel columns, when there
+    are more rows than pixels (a toolpath's thousands): the row under each column's centre, the lower one
+    where the centre falls on the edge between two (as Agg picks), without handing it the whole grid."""
+    width = int(np.ceil(ax.bbox.width - 1e-6))  # the image's width in pixels (836.0000000000001 is 836)
+    n = cost.shape[0]
+    if n <= width:
+        return cost
+    return cost[((2 * np.arange(width) + 1) * n - 1) // (2 * width)]
 
 
 def _k_label(plan: Plan) -> str:
@@ -78,11 +117,10 @@ def costmap_png(plan: Plan) -> bytes:
     ax = fig.add_axes((0.07, 0.11, 0.76, 0.8))
     cax = fig.add_axes((0.85, 0.11, 0.02, 0.8))
     cmap = colormaps["viridis"].with_extremes(bad="0.75")
-    cost = g.cost_mm
-    if cost.shape[0] > 2000:  # a toolpath's thousands of rows: every n-th, the picture is 1100 px wide
-        cost = cost[:: int(np.ceil(cost.shape[0] / 2000))]
-    im = ax.imshow(np.ma.masked_invalid(cost.T), origin="lower", aspect="auto", cmap=cmap,
-                   extent=(g.k[0], g.k[-1], a_deg[0], a_deg[-1]), interpolation="nearest")
+    lo, hi = np.fmin.reduce(g.cost_mm, axis=None), np.fmax.reduce(g.cost_mm, axis=None)  # nan only if all are
+    im = ax.imshow(np.ma.masked_invalid(_pixels(g.cost_mm, ax).T), origin="lower", aspect="auto", cmap=cmap,
+                   extent=(g.k[0], g.k[-1], a_deg[0], a_deg[-1]), interpolation="nearest",
+                   **(dict(vmin=float(lo), vmax=float(hi)) if np.isfinite(lo) else {}))  # the whole grid's colours
     fig.colorbar(im, cax=cax, label="state cost |dx| (mm)")
     paths = [(plan.baseline, dict(color="white", ls="--", lw=1.2), "delta-alpha = 0 (paper)")]
     ch = plan.baselines.get("constant_heading")
@@ -92,7 +130,7 @@ def costmap_png(plan: Plan) -> bytes:
                       else "best heading per operation"))
     paths.append((plan.path, dict(color="red", lw=1.6), f"planned ({plan.options.planner}, {plan.options.objective})"))
     for path, style, label in paths:
-        ax.plot(*_wrap_breaks(*_thin(path.k, rad_to_deg(path.dalpha))), label=label, **style)
+        _line(ax, *_wrap_breaks(path.k, rad_to_deg(path.dalpha)), label=label, **style)
     _corners(ax, plan)
     ax.set_xlabel(_k_label(plan))
     ax.set_ylabel("delta-alpha (deg)")
@@ -111,23 +149,24 @@ def deviation_png(plan: Plan) -> bytes:
     ref_name, ref = _reference(plan)
     pd, rd = m_to_mm(path.deviation_product_m), m_to_mm(ref.deviation_product_m)
     for j, (name, color) in enumerate((("feed", "tab:green"), ("contour", "tab:red"), ("depth", "tab:blue"))):
-        ax.plot(*_thin(path.k, pd[:, j]), color=color, label=f"{name} planned")
-        ax.plot(*_thin(ref.k, rd[:, j]), color=color, ls=":", lw=1, label=f"{name} {ref_name}")
+        _line(ax, path.k, pd[:, j], color=color, label=f"{name} planned")
+        _line(ax, ref.k, rd[:, j], color=color, ls=":", lw=1, label=f"{name} {ref_name}")
     _corners(ax, plan)
     ax.set_ylabel("TCP deviation (mm, part frame)")
     ax.set_title(f"|dx|: planned max {path.max_deviation_mm:.3f} mm, mean {path.mean_deviation_mm:.3f} mm; "
                  f"{ref_name} max {ref.max_deviation_mm:.3f}, mean {ref.mean_deviation_mm:.3f}", fontsize=10)
-    ax.legend(ncol=3, fontsize=8)
+    # fixed places: matplotlib's "best" searches every line at each draw (0.1 s on a toolpath's)
+    ax.legend(ncol=3, fontsize=8, loc="upper right", framealpha=0.8)
     ax.grid(alpha=0.3)
     for name, color in (("offset", "0.5"), ("weight", "tab:purple"), ("process", "tab:orange")):
-        bx.plot(*_thin(path.k, path.measure_mm(name)), color=color, label=f"{name} part, planned")
-    bx.plot(*_thin(ref.k, ref.measure_mm("process")), color="tab:orange", ls=":", lw=1, label=f"process part, {ref_name}")
+        _line(bx, path.k, path.measure_mm(name), color=color, label=f"{name} part, planned")
+    _line(bx, ref.k, ref.measure_mm("process"), color="tab:orange", ls=":", lw=1, label=f"process part, {ref_name}")
     _corners(bx, plan)
     bx.set_xlabel(_k_label(plan))
     bx.set_ylabel("|part of dx| (mm)")
     bx.set_title(f"by load ({plan.task.resource.compliance.units} reading, {plan.task.process.force_model} force): "
                  "the offset of Eq. 6 and the weight sag are static; the process part is what planning acts on",
                  fontsize=9)
-    bx.legend(ncol=2, fontsize=8)
     bx.grid(alpha=0.3)
+    bx.legend(ncol=2, fontsize=8, loc="upper right", framealpha=0.8)
     return _png(fig)

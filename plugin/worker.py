@@ -72,7 +72,7 @@ def plan_request(payload: bytes, encoding: str, options: dict, progress=None, wo
     from dataclasses import replace
 
     from stiffmill.adapters.outputs import pack_files, plan_files
-    from stiffmill.adapters.plan_json import plan_json, plan_to_dict
+    from stiffmill.adapters.plan_json import plan_json_text
     from stiffmill.core.planning.plan import PlanOptions, plan_task
 
     from .projects import load_project, project_kind, request_toolpath_options, with_compliance_units
@@ -108,7 +108,7 @@ def plan_request(payload: bytes, encoding: str, options: dict, progress=None, wo
     plan = plan_task(task, cfg, opts, progress)
     if reply == "files":
         return pack_files(plan_files(plan, program, warnings=warnings)), plan.planning_time_s
-    return plan_json(plan_to_dict(plan, warnings=warnings)).encode(), plan.planning_time_s
+    return plan_json_text(plan, warnings=warnings).encode(), plan.planning_time_s
 
 
 def worker_main(conn) -> None:
