@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stiffmill.core.collision import Capsule
 from stiffmill.core.compliance import COEFFICIENT_NAMES, JointCompliance
 from stiffmill.core.errors import InputError
 from stiffmill.core.resource import Counterbalance, Resource
@@ -90,7 +91,40 @@ def load_robot(robot: str | Path = "kuka_kr270_r2700_ultra") -> Robot:
         com.append(mm_to_m(_field(e, "com_mm", w)))
         frames.append(pose_from_xyz_mm_rpy_deg(e.get("frame_xyz_mm", [0, 0, 0]), e.get("frame_rpy_deg", [0, 0, 0])))
     link_masses = LinkMasses.from_table(np.array(masses, dtype=float), np.array(com), np.array(frames))
-    return Robot(str(doc.get("name", path.parent.name)), kin, opw, link_masses)
+    collision, allowed = None, []
+    if "collision" in doc:
+        w = f"{where}.collision.links"
+        links = _field(_field(doc, "collision", where), "links", f"{where}.collision")
+        names = [f"link_{i}" for i in range(1, 7)]
+        unknown = sorted(set(links) - set(names))
+        if unknown:
+            raise InputError(w, unknown[0], f"is no link of the chain ({', '.join(names)})")
+        collision = tuple(tuple(capsules(links.get(n, []), f"{w}.{n}")) for n in names)
+        for i, pair in enumerate(doc["collision"].get("allowed_contacts", [])):
+            wa = f"{where}.collision.allowed_contacts[{i}]"
+            if not isinstance(pair, dict) or sorted(pair.get("links", [None])) == [None] or \
+                    len(pair.get("links", [])) != 2 or any(n not in names for n in pair["links"]):
+                raise InputError(wa, pair, f"must be {{\"links\": [two of {', '.join(names)}], \"reason\": ...}}")
+            allowed.append(tuple(names.index(n) for n in pair["links"]))
+    return Robot(str(doc.get("name", path.parent.name)), kin, opw, link_masses, collision, tuple(allowed))
+
+
+def capsules(entries, where: str) -> list[Capsule]:
+    """Capsules of a resource file's collision list: ``{"name", "a_mm", "b_mm", "radius_mm"}`` each."""
+    if not isinstance(entries, list):
+        raise InputError(where, entries, "must be a list of capsules {name, a_mm, b_mm, radius_mm}")
+    out = []
+    for i, e in enumerate(entries):
+        w = f"{where}[{i}]"
+        try:
+            out.append(Capsule(str(e.get("name", i)), mm_to_m(np.asarray(_field(e, "a_mm", w), dtype=float)),
+                               mm_to_m(np.asarray(_field(e, "b_mm", w), dtype=float)),
+                               float(mm_to_m(_field(e, "radius_mm", w)))))
+        except (TypeError, ValueError, AttributeError) as exc:
+            raise InputError(w, e, f"is not a capsule {{name, a_mm: [x, y, z], b_mm: [x, y, z], radius_mm}}: {exc}") from None
+        except InputError as exc:
+            raise InputError(f"{w}: {exc.field}", exc.value, exc.problem) from None
+    return out
 
 
 def load_compliance(robot: str | Path = "kuka_kr270_r2700_ultra", units: str | None = None) -> JointCompliance:
@@ -136,9 +170,19 @@ def load_tool(robot: str | Path = "kuka_kr270_r2700_ultra", tool: str = "spindle
     t = tools[tool]
     w = f"{path}.tools.{tool}"
     f = _field(t, "flange_to_tcp", w)
+    parts, length, cutting = (), None, None
+    if "collision" in t:
+        c = t["collision"]
+        parts = tuple(capsules(_field(c, "parts", f"{w}.collision"), f"{w}.collision.parts"))
+        if "cutter" in c:
+            cw = f"{w}.collision.cutter"
+            length = float(mm_to_m(_field(c["cutter"], "length_mm", cw)))
+            cutting = float(mm_to_m(c["cutter"].get("cutting_length_mm", length * 1e3)))
+            if not 0 < cutting <= length:
+                raise InputError(f"{cw}.cutting_length_mm", cutting * 1e3, f"must be within the cutter's length, 0 .. {length * 1e3:g} mm")
     return Tool(tool, pose_from_xyz_mm_rpy_deg(_field(f, "xyz_mm", f"{w}.flange_to_tcp"),
                                                _field(f, "rpy_deg", f"{w}.flange_to_tcp")),
-                float(_field(t, "mass_kg", w)), mm_to_m(_field(t, "com_mm", w)))
+                float(_field(t, "mass_kg", w)), mm_to_m(_field(t, "com_mm", w)), parts, length, cutting)
 
 
 def load_resource(robot: str | Path = "kuka_kr270_r2700_ultra", tool: str = "spindle_across_a6",

@@ -56,6 +56,7 @@ class Resource:
     ``base_in_world`` (4, 4) is the robot base ($ROBROOT) in the world frame (identity: world = base).
     ``gravity_world`` (3,) m/s^2; link weights act along it (seed: "negative z of the global frame").
     ``counterbalance``: an optional A2 weight counterbalance (:class:`Counterbalance`), none in the seed.
+    ``obstacles``: the table and fixtures of the cell (boxes in the world), checked for collisions.
     """
 
     robot: Robot
@@ -64,6 +65,8 @@ class Resource:
     base_in_world: np.ndarray = field(default_factory=lambda: np.eye(4))
     gravity_world: np.ndarray = field(default_factory=lambda: STANDARD_GRAVITY.copy())
     counterbalance: Counterbalance | None = None
+    #: the cell around the robot: :class:`~stiffmill.core.collision.Box` obstacles (table, fixtures) in the world
+    obstacles: tuple = ()
 
     def __post_init__(self):
         if self.counterbalance is not None and not isinstance(self.counterbalance, Counterbalance):

@@ -175,6 +175,11 @@ class Tool:
     flange_to_tcp: np.ndarray
     mass_kg: float
     com_m: np.ndarray
+    #: collision shapes (:class:`~stiffmill.core.collision.Capsule`) in the TCP frame, and the cutter's
+    #: length out of the holder and its cutting length (m) ending at the TCP; none: not checked
+    collision: tuple = ()
+    cutter_length_m: float | None = None
+    cutting_length_m: float | None = None
 
     def __post_init__(self):
         t = finite_array("tool.flange_to_tcp", self.flange_to_tcp)
@@ -217,6 +222,11 @@ class Robot:
     kinematics: Kinematics
     opw: OpwParameters
     masses: LinkMasses
+    #: collision shapes per link: six tuples of :class:`~stiffmill.core.collision.Capsule` in the joint
+    #: frames; None: the robot's body is not checked for collisions
+    collision: tuple | None = None
+    #: link pairs (0-based joint frames i, j) whose capsules are not checked against each other
+    collision_allowed: tuple = ()
     _check: None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):

@@ -51,6 +51,40 @@ class MillingTask:
         object.__setattr__(self, "_segment_forces_n",
                            np.stack([p.force_world(np.eye(3)) for p in seg]) if seg else None)
 
+    def collision_model(self, clearance_m: float):
+        """The cell's :class:`~stiffmill.core.collision.CollisionModel`: the robot's link capsules, the
+        tool's parts (in the flange frame) with the cutter (the diameter of the widest process), the
+        resource's obstacles and the workpiece's bounding box; None if the robot has no collision shapes."""
+        from .collision import CUTTER_PART, CUTTING_PART, Box, Capsule, CollisionModel
+
+        res = self.resource
+        robot, tool = res.robot, res.tool
+        if robot.collision is None:
+            return None
+        to_world = res.base_in_world
+
+        def in_flange(c: Capsule) -> Capsule:
+            t = tool.flange_to_tcp
+            return Capsule(c.name, t[:3, :3] @ c.a + t[:3, 3], t[:3, :3] @ c.b + t[:3, 3], c.radius_m)
+
+        parts = [in_flange(c) for c in tool.collision]
+        if tool.cutter_length_m:
+            r = max(p.cutting.tool_diameter_m for p in (self.segment_processes or (self.process,))) / 2
+            cut = float(tool.cutting_length_m or tool.cutter_length_m)
+            parts.append(in_flange(Capsule(CUTTING_PART, np.array([0.0, 0.0, -cut]), np.zeros(3), r)))
+            if tool.cutter_length_m > cut:
+                parts.append(in_flange(Capsule(CUTTER_PART, np.array([0.0, 0.0, -float(tool.cutter_length_m)]),
+                                               np.array([0.0, 0.0, -cut]), r)))
+        # compared in the robot's base frame (where joint_frames gives the links): the obstacles moved into it
+        obstacles = [Box(b.name, b.half_m, np.linalg.inv(to_world) @ b.pose, b.kind) for b in res.obstacles]
+        wp = getattr(self.product, "workpiece", None)
+        if wp is not None and len(wp.vertices):
+            lo, hi = wp.bounds
+            box = Box.from_bounds(wp.name, lo, hi)
+            obstacles.append(Box(box.name, box.half_m, np.linalg.inv(to_world) @ box.pose, "workpiece"))
+        return CollisionModel(tuple(robot.collision), tuple(parts), tuple(obstacles), float(clearance_m),
+                              frozenset(tuple(p) for p in robot.collision_allowed))
+
     def force_feed_n(self, k) -> np.ndarray:
         """The process force (N) in the feed frame (feed, cross-feed, tool axis) at each k: (...) -> (..., 3);
         the process of k's segment where the task has one per segment."""

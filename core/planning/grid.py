@@ -246,11 +246,29 @@ def invalid_k_ranges(grid: RmpGrid) -> list[tuple[float, float, str]]:
 
 def describe_ranges(grid: RmpGrid, most: int = 3) -> str:
     """The first ``most`` stretches of :func:`invalid_k_ranges` for a message, each from where it starts
-    (in the file's terms for a toolpath) to its last k, with the reason."""
+    (in the file's terms for a toolpath) to its last k, with the reason; for collisions also the pair
+    that collides at the start of the stretch, at its freest delta-alpha."""
     ranges = invalid_k_ranges(grid)
     prod = grid.space.task.product
-    text = "; ".join(f"from {prod.where(a)} to k = {b:g}: {r}" for a, b, r in ranges[:most])
+    text = "; ".join(f"from {prod.where(a)} to k = {b:g}: {r}{_collision_detail(grid, a) if r == 'COLLISION' else ''}"
+                     for a, b, r in ranges[:most])
     return text + (f"; and {len(ranges) - most} more" if len(ranges) > most else "")
+
+
+def _collision_detail(grid: RmpGrid, k: float) -> str:
+    """`` (pair, overlap)`` of the row at k where it collides least."""
+    from ..collision import state_clearances
+
+    i = int(np.argmin(np.abs(grid.k - k)))
+    q = np.asarray(grid.q[i], dtype=float)
+    thr = grid.space.thresholds
+    c = state_clearances(grid.space.task, q, thr.clearance_mm / 1000.0)
+    if c is None or not np.isfinite(c.margin_m).any():
+        return ""
+    j = int(np.nanargmax(c.margin_m))
+    pair, dist = c.nearest()
+    gap = f"{dist[j] * 1e3:.1f} mm apart" if dist[j] >= 0 else f"overlapping by {-dist[j] * 1e3:.1f} mm"
+    return f" ({c.pair_name(int(pair[j]))} {gap} at the freest delta-alpha, {np.degrees(grid.dalpha[j]):g} deg)"
 
 
 # Eq. 15

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..collision import state_clearances
 from ..cost import DeviationParts, StateStatus, state_cost, tcp_frames
 from ..errors import InputError
 from ..ik import status_of
@@ -47,6 +48,7 @@ class EvaluatedPath:
     deviation_product_m: np.ndarray | None = None
     parts: DeviationParts | None = None
     links: tuple = ()  # per link between toolpath segments: (k, rapid_s, joints_s, reorientation_deg)
+    clearance: "PathClearance | None" = None  # the least clearance along the path (None: not checked)
 
     @property
     def valid(self) -> bool:
@@ -137,6 +139,50 @@ def _ranges(k: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
     return [(float(k[a]), float(k[b])) for a, b in zip(starts, ends)]
 
 
+@dataclass(frozen=True)
+class PathClearance:
+    """The least distance along a path of a robot or tool part to the cell's obstacles (``min_mm``,
+    ``pair``, at ``k``) and between two non-adjacent robot parts (``self_mm``, ``self_pair``, ``self_k``),
+    against the ``required_mm`` clearance. Distances beyond 100 mm are lower bounds."""
+
+    min_mm: float
+    pair: str
+    k: float | None
+    self_mm: float
+    self_pair: str
+    self_k: float | None
+    required_mm: float
+
+
+def path_clearance(space: RmpSpace, k: np.ndarray, q: np.ndarray) -> tuple["PathClearance | None", list[str]]:
+    """The clearance along samples k with joints q (N, 6), and a sentence per stretch in collision (its
+    nearest pair and distance); (None, []) where the task has no collision shapes or checks are off."""
+    thr = space.thresholds
+    if not thr.collisions:
+        return None, []
+    c = state_clearances(space.task, q, thr.clearance_mm / 1000.0)
+    if c is None:
+        return None, []
+
+    def least(d, pair):
+        if not np.isfinite(d).any():
+            return float("inf"), "", None
+        i = int(np.nanargmin(d))
+        return float(d[i] * 1e3), c.pair_name(int(pair[i])), float(k[i])
+
+    env, self_ = least(c.env_m, c.env_pair), least(c.self_m, c.self_pair)
+    words = []
+    bad = np.nan_to_num(c.margin_m, nan=np.inf) < 0
+    pair, dist = c.nearest()
+    for a, b in _ranges(k, bad):
+        idx = np.flatnonzero(bad & (k >= a) & (k <= b))
+        i = idx[int(np.argmin(c.margin_m[idx]))]
+        gap = f"{dist[i] * 1e3:.1f} mm apart" if dist[i] >= 0 else f"overlapping by {-dist[i] * 1e3:.1f} mm"
+        words.append(f"collision at k {a:g}..{b:g}: {c.pair_name(int(pair[i]))} {gap} at k {k[i]:g} "
+                     f"(clearance asked {thr.clearance_mm:g} mm from obstacles, robot parts may not touch)")
+    return PathClearance(*env, *self_, float(thr.clearance_mm)), words
+
+
 def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) -> EvaluatedPath:
     """Exact state costs, joint path and motion checks along the samples (k_i, dalpha_i) (rad)."""
     task, cfg, thr = space.task, space.configuration, space.thresholds
@@ -148,9 +194,11 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
     psi_deg = np.degrees(np.unwrap(da + space.heading_offset(k)))
     violations: list[str] = []
 
-    for code in sorted(set(validity.tolist()) - {Validity.VALID}):
+    for code in sorted(set(validity.tolist()) - {Validity.VALID, Validity.COLLISION}):
         spans = ", ".join(f"{a:g}..{b:g}" if a != b else f"{a:g}" for a, b in _ranges(k, validity == code))
         violations.append(f"invalid states ({Validity(code).name}) at k {spans}")
+    clearance, collided = path_clearance(space, k, s.q)
+    violations += collided
     if np.any(np.diff(k) < 0):
         violations.append(f"k decreases at k {', '.join(f'{x:g}' for x in k[1:][np.diff(k) < 0][:5])}")
     # turns in place (no feed): allowed only as stops at corners, listed in small steps
@@ -204,7 +252,8 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
     # nominal TCP frames of the task (Eq. 7) in the base frame; where the robot reaches them, FK(q) equals them
     tcp = task.resource.world_in_base @ tcp_frames(task, k, da)
     return EvaluatedPath(k, da, psi_deg, cost_mm, q, tcp, s.force_base_n, s.deviation_m, validity,
-                         *figures, tuple(violations), tuple(stops), s.deviation_product_m, s.parts, tuple(links))
+                         *figures, tuple(violations), tuple(stops), s.deviation_product_m, s.parts, tuple(links),
+                         clearance)
 
 
 def corner_index(product, k) -> np.ndarray:

@@ -29,6 +29,7 @@ import numpy as np
 
 from .._checks import finite_scalar
 from ..errors import InputError, PlanningError
+from ..collision import state_clearances
 from ..ik import elbow_threshold, shoulder_distance_m, within_limits
 from ..task import MillingTask
 
@@ -48,6 +49,7 @@ class Validity(IntEnum):
     WRIST_SINGULARITY = 3
     ELBOW_SINGULARITY = 4
     SHOULDER_SINGULARITY = 5
+    COLLISION = 6  # a robot or tool part nearer an obstacle than the clearance, or two robot parts touching
 
 
 @dataclass(frozen=True)
@@ -58,7 +60,9 @@ class ValidityThresholds:
     ``elbow_deg``: minimum |A3 - A3_stretched|; ``shoulder_m``: minimum distance of the wrist centre from
     the A1 axis; ``joint_speed_fraction``: share of each joint's rated speed a motion may use;
     ``corner_stops``: whether the tool may stop at a corner (k = m l) and turn about its axis in place, as
-    a KRL LIN without approximation stops there anyway (the turn then passes through valid states only).
+    a KRL LIN without approximation stops there anyway (the turn then passes through valid states only);
+    ``clearance_mm``: the distance every robot and tool part keeps from the cell's obstacles (the table,
+    fixtures, the workpiece; see :mod:`stiffmill.core.collision`), ``collisions``: whether to check them.
     """
 
     joint_margin_deg: float = 1.0
@@ -67,9 +71,11 @@ class ValidityThresholds:
     shoulder_m: float = 0.1
     joint_speed_fraction: float = 1.0
     corner_stops: bool = True
+    clearance_mm: float = 5.0
+    collisions: bool = True
 
     def __post_init__(self):
-        for name in ("joint_margin_deg", "wrist_deg", "elbow_deg", "shoulder_m"):
+        for name in ("joint_margin_deg", "wrist_deg", "elbow_deg", "shoulder_m", "clearance_mm"):
             finite_scalar(f"validity.{name}", getattr(self, name), nonnegative=True)
         f = finite_scalar("validity.joint_speed_fraction", self.joint_speed_fraction, positive=True)
         if f > 1.0:
@@ -92,6 +98,12 @@ def state_validity(task: MillingTask, q: np.ndarray, reachable: np.ndarray,
                        (wrist, Validity.WRIST_SINGULARITY), (limits, Validity.JOINT_LIMIT),
                        (~np.asarray(reachable, dtype=bool), Validity.UNREACHABLE)):
         out[mask] = code
+    if thresholds.collisions and task.resource.robot.collision is not None:
+        flat = out.reshape(-1)
+        idx = np.flatnonzero(flat == Validity.VALID)  # only states valid otherwise are measured
+        if idx.size:
+            c = state_clearances(task, q.reshape(-1, 6)[idx], thresholds.clearance_mm / 1000.0, exact_within_m=0.0)
+            flat[idx[c.margin_m < 0]] = Validity.COLLISION
     return out
 
 
