@@ -146,9 +146,18 @@ def _figures(path: EvaluatedPath) -> dict:
             # toolpaths: each link between two cuts, its time at the rapid and the time the joints need
             "links": [{"k": k, "rapid_s": _num(r), "joints_s": _num(j), "reorientation_deg": _num(d)}
                       for k, r, j, d in path.links],
+            # the least clearance to the cell's obstacles and between robot parts (None: not checked)
+            "min_clearance_mm": _clearance(path.clearance),
             # the deviation in the part's terms and by load (mm): mean over k and max of each measure
             "components_mm": {name: {"mean": _num(path.figure(name, "mean")), "max": _num(path.figure(name, "max"))}
                               for name in PART_NAMES if name != "total"}}
+
+
+def _clearance(c) -> dict | None:
+    if c is None:
+        return None
+    return {"value": _num(c.min_mm), "pair": c.pair, "k": c.k, "required_mm": c.required_mm,
+            "self_mm": _num(c.self_mm), "self_pair": c.self_pair, "self_k": c.self_k}
 
 
 def _rows(a: np.ndarray, digits: int = 9) -> _Numbers:

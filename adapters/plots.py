@@ -9,6 +9,7 @@ import numpy as np
 
 from stiffmill.core.planning.path import EvaluatedPath
 from stiffmill.core.planning.plan import Plan
+from stiffmill.core.planning.rmp import Validity
 from stiffmill.core.product import ProductModel
 
 from .units import m_to_mm, rad_to_deg
@@ -122,6 +123,12 @@ def costmap_png(plan: Plan) -> bytes:
                    extent=(g.k[0], g.k[-1], a_deg[0], a_deg[-1]), interpolation="nearest",
                    **(dict(vmin=float(lo), vmax=float(hi)) if np.isfinite(lo) else {}))  # the whole grid's colours
     fig.colorbar(im, cax=cax, label="state cost |dx| (mm)")
+    collided = _pixels((g.validity == Validity.COLLISION).astype(float), ax)
+    if collided.any():  # collisions in their own colour over the grey of the invalid states
+        over = np.zeros(collided.T.shape + (4,))
+        over[collided.T > 0] = (0.85, 0.2, 0.6, 1.0)
+        ax.imshow(over, origin="lower", aspect="auto", extent=(g.k[0], g.k[-1], a_deg[0], a_deg[-1]),
+                  interpolation="nearest")
     paths = [(plan.baseline, dict(color="white", ls="--", lw=1.2), "delta-alpha = 0 (paper)")]
     ch = plan.baselines.get("constant_heading")
     if ch is not None:
@@ -134,7 +141,8 @@ def costmap_png(plan: Plan) -> bytes:
     _corners(ax, plan)
     ax.set_xlabel(_k_label(plan))
     ax.set_ylabel("delta-alpha (deg)")
-    ax.set_title(f"RMP cost map ({plan.task.resource.compliance.units} reading); grey: invalid states")
+    ax.set_title(f"RMP cost map ({plan.task.resource.compliance.units} reading); grey: invalid states"
+                 + ("; magenta: collisions" if collided.any() else ""))
     ax.legend(loc="upper right", fontsize=8)
     return _png(fig)
 

@@ -15,16 +15,20 @@ import difflib
 import json
 import json.decoder
 import json.scanner
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import numpy as np
+
+from stiffmill.core.collision import Box
 from stiffmill.core.errors import InputError
 from stiffmill.core.force import MATERIAL_COEFFICIENTS, CuttingParameters, Material, material, material_with
 from stiffmill.core.process import AXES, FrameConstraint, ProcessFrameConstraints, ProcessModel
-from stiffmill.core.product import Edge, ProductModel, edge_label
+from stiffmill.core.product import Edge, ProductModel, Workpiece, edge_label
 from stiffmill.core.task import MillingTask
 
 from .resource_files import load_resource
+from .stl import box_mesh
 from .units import deg_to_rad, mm_to_m, pose_from_xyz_mm_rpy_deg
 
 __all__ = ["LoadedTask", "load_task", "task_from_dict", "task_from_text", "parse_task_json", "SCHEMA"]
@@ -282,10 +286,48 @@ def _edges(prod: _Doc) -> list[Edge]:
     return edges
 
 
+def box_of(d: _Doc, kind: str) -> Box:
+    """A box of the cell: ``{"name", "size_mm": [x, y, z], "xyz_mm": centre, "rpy_deg": axes}`` (world)."""
+    try:
+        size = d.vector("size_mm")
+        pose = pose_from_xyz_mm_rpy_deg(d.vector("xyz_mm", [0, 0, 0]), d.vector("rpy_deg", [0, 0, 0]))
+        return Box(str(d.get("name", kind)), mm_to_m(np.asarray(size, dtype=float)) / 2, pose, kind)
+    except InputError as exc:
+        if exc.field.startswith(d.source):
+            raise
+        raise InputError(d.field("size_mm"), d.get("size_mm", None), exc.problem) from None
+
+
+def _workpiece(prod: _Doc) -> Workpiece | None:
+    """The product's ``workpiece``: a box (``size_mm``, ``xyz_mm``, ``rpy_deg``), its triangle mesh."""
+    if prod.get("workpiece", None) is None:
+        return None
+    box = box_of(prod.sub("workpiece"), "workpiece")
+    v, t = box_mesh(-box.half_m, box.half_m)
+    return Workpiece(box.name, v @ box.pose[:3, :3].T + box.pose[:3, 3], t)
+
+
+def _cell(resd: _Doc) -> tuple:
+    """The resource's ``cell``: ``{"table": box, "fixtures": [box, ...]}`` (see :func:`box_of`)."""
+    if resd.get("cell", None) is None:
+        return ()
+    cell = resd.sub("cell")
+    out = []
+    if cell.get("table", None) is not None:
+        out.append(box_of(cell.sub("table"), "table"))
+    fixtures = cell.get("fixtures", [])
+    if not isinstance(fixtures, list):
+        raise InputError(cell.field("fixtures"), fixtures, "must be a list of boxes {name, size_mm, xyz_mm, rpy_deg}")
+    for i, f in enumerate(fixtures):
+        out.append(box_of(cell.child(f, f"{cell.path}.fixtures[{i}]"), "fixture"))
+    return tuple(out)
+
+
 def _product(prod: _Doc) -> ProductModel:
     edges = _edges(prod)
     try:
-        return ProductModel(tuple(edges), prod.number("l", 100.0), allow_upward_tool=prod.flag("allow_upward_tool"))
+        return ProductModel(tuple(edges), prod.number("l", 100.0), _workpiece(prod),
+                            allow_upward_tool=prod.flag("allow_upward_tool"))
     except InputError as exc:
         number = getattr(exc, "edge_number", None)
         if number is None:
@@ -395,6 +437,9 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
         cfg = resd.get("configuration", 2)
         if isinstance(cfg, bool) or not isinstance(cfg, int) or not 0 <= cfg <= 7:
             raise InputError(resd.field("configuration"), cfg, "must be a KUKA Status 0..7")
+        cell = _cell(resd)
+        if cell:
+            resource = replace(resource, obstacles=cell)
         task = MillingTask(product, process, resource, str(root.get("name", "")), cfg)
         return LoadedTask(task, source, root.unknown_keys())
     except InputError as exc:

@@ -106,6 +106,7 @@ def cmd_plan(args) -> int:
 
     from stiffmill.adapters.outputs import plan_files, program_name, write_outputs
     from stiffmill.core.planning.plan import PlanOptions, plan_task
+    from stiffmill.core.planning.rmp import ValidityThresholds
 
     show = sys.stderr.isatty()
     started = time.perf_counter()
@@ -122,7 +123,8 @@ def cmd_plan(args) -> int:
     cfg = tf.configuration if args.configuration is None else args.configuration
     opts = PlanOptions(planner=args.planner, objective=args.objective, seed=args.seed, time_limit_s=args.time_limit,
                        k_step=args.k_step, dalpha_step_deg=args.dalpha_step_deg,
-                       exact_dalpha_step_deg=args.exact_dalpha_step_deg)
+                       exact_dalpha_step_deg=args.exact_dalpha_step_deg,
+                       thresholds=ValidityThresholds(clearance_mm=args.clearance_mm, collisions=not args.no_collisions))
     plan = plan_task(tf.task, cfg, opts, progress)
     t1 = time.perf_counter()
     files = plan_files(plan, program_name(args.task), {"import": round(t_import, 6)}, tf.warnings)
@@ -193,6 +195,11 @@ def format_plan_summary(plan) -> str:
                      f"{max(d for *_, d in p.links):.0f} deg during them" + (
                          f"; {len(slow)} take longer than their rapid, for the joints (longest "
                          f"{max(j for *_, j in slow):.2f} s)" if slow else ""))
+    c = p.clearance
+    if c is not None:
+        env = f"{c.min_mm:.1f} mm ({c.pair}, k {c.k:g})" if c.k is not None else "no obstacle in the cell"
+        lines.append(f"  optimised: least clearance {env}, asked {c.required_mm:g} mm; robot parts at least "
+                     f"{c.self_mm:.1f} mm apart ({c.self_pair})")
     if not p.valid:
         lines += ["  WARNING, the planned path is not a valid motion:"] + [f"    {v}" for v in p.violations]
     if not b.valid:
@@ -457,6 +464,10 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--exact-dalpha-step-deg", type=float, default=None,
                     help="evaluate the state cost exactly every this many deg and interpolate between (default: "
                          "every grid step on edge tasks, 12 deg on toolpaths)")
+    pl.add_argument("--clearance-mm", type=float, default=5.0,
+                    help="distance every robot and tool part keeps from the cell's obstacles (table, fixtures, "
+                         "workpiece; default 5 mm)")
+    pl.add_argument("--no-collisions", action="store_true", help="do not check collisions")
     pl.set_defaults(func=cmd_plan)
 
     s = sub.add_parser("state", help="evaluate one state (k, delta-alpha) in detail")

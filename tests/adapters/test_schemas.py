@@ -86,6 +86,15 @@ def test_example_validates(task_validator, example):
     assert _reader(example) == "ok"
 
 
+def test_the_fixture_example_validates_and_a_box_needs_its_sizes(task_validator):
+    """The collision example (workpiece and cell boxes) against the schema; a box without sizes fails both."""
+    doc = json.loads((REPO / "examples" / "fixture" / "task.json").read_text(encoding="utf-8"))
+    assert list(task_validator.iter_errors(doc)) == []
+    assert _reader(doc) == "ok"
+    doc["resource"]["cell"]["fixtures"][0].pop("size_mm")
+    assert list(task_validator.iter_errors(doc)) and _reader(doc) != "ok"
+
+
 def test_enums_come_from_the_core(task_schema):
     from stiffmill.core.compliance import COMPLIANCE_UNITS
     from stiffmill.core.process import AXES

@@ -1,0 +1,167 @@
+"""Collision-aware planning on the fixture example: the plan goes around a clamp, keeps the clearance at
+every sample (checked by an independent pass: Pinocchio's URDF kinematics and python-fcl's distances),
+and a tool that points into the table is refused with the pair that collides."""
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stiffmill.adapters.task_files import task_from_dict
+from stiffmill.core.errors import PlanningError
+from stiffmill.core.planning import PlanOptions, RmpSpace, Validity, ValidityThresholds, evaluate_path, plan_task
+
+REPO = Path(__file__).resolve().parents[3]
+FIXTURE = REPO / "examples" / "fixture" / "task.json"
+ROBOT = REPO / "adapters" / "robots" / "kuka_kr270_r2700_ultra"
+
+
+@pytest.fixture(scope="module")
+def fixture_doc():
+    return json.loads(FIXTURE.read_text())
+
+
+@pytest.fixture(scope="module")
+def fixture_plan(fixture_doc):
+    return plan_task(task_from_dict(fixture_doc, str(FIXTURE), FIXTURE.parent).task)
+
+
+def _fcl_clearances(doc: dict, q: np.ndarray):
+    """Per state (q (N, 6) rad): the least distance of any checked robot or tool part to the cell's boxes
+    and between non-adjacent links, from the URDF through Pinocchio and the resource's capsules through
+    python-fcl -- none of stiffmill's kinematics or distance code. Against the boxes fcl measures exactly
+    (triangle to triangle): each capsule's segment as a degenerate triangle against the box's 12 (fcl's
+    own capsule-box distance is iterative, up to 0.4 mm off); capsule to capsule it is exact."""
+    import fcl
+    import pinocchio as pin
+
+    res = json.loads((ROBOT / "resource.json").read_text())
+    model = pin.buildModelFromUrdf(str(ROBOT / res["urdf"]))
+    data = model.createData()
+    tool = res["tools"][doc["resource"]["tool"]]
+    f = tool["flange_to_tcp"]
+    tcp = pin.SE3(pin.rpy.rpyToMatrix(*np.radians(f["rpy_deg"])), np.array(f["xyz_mm"]) / 1e3)
+
+    def capsule(a, b, r):
+        a, b = np.asarray(a, float) / 1e3, np.asarray(b, float) / 1e3
+        v = b - a
+        length = float(np.linalg.norm(v))
+        z = v / length if length > 0 else np.array([0.0, 0.0, 1.0])
+        x = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
+        x /= np.linalg.norm(x)
+        return fcl.Capsule(r / 1e3, length), pin.SE3(np.column_stack([x, np.cross(z, x), z]), (a + b) / 2)
+
+    parts = []  # (frame, name, geometry, placement in its frame): frames 1..6 joints, 7 the TCP
+    for i in range(1, 7):
+        for c in res["collision"]["links"].get(f"link_{i}", []):
+            parts.append((i, c["name"], *capsule(c["a_mm"], c["b_mm"], c["radius_mm"])))
+    coll = tool["collision"]
+    for c in coll["parts"]:
+        parts.append((7, c["name"], *capsule(c["a_mm"], c["b_mm"], c["radius_mm"])))
+    r_cut = doc["process"]["tool_diameter_mm"] / 2
+    cut = coll["cutter"]
+    parts.append((7, "shank", *capsule([0, 0, -cut["length_mm"]], [0, 0, -cut["cutting_length_mm"]], r_cut)))
+    def mesh(verts, tris):
+        m = fcl.BVHModel()
+        m.beginModel(len(verts), len(tris))
+        m.addSubModel(np.asarray(verts, float), np.asarray(tris))
+        m.endModel()
+        return fcl.CollisionObject(m)
+
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    faces = [t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))]
+    boxes = []
+    cell = doc["resource"]["cell"]
+    for kind, b in [("table", cell["table"])] + [("fixture", x) for x in cell["fixtures"]] + \
+                   [("workpiece", doc["product"]["workpiece"])]:
+        rot = pin.rpy.rpyToMatrix(*np.radians(b.get("rpy_deg", [0, 0, 0])))
+        verts = (corners * np.array(b["size_mm"]) / 2e3) @ rot.T + np.array(b["xyz_mm"]) / 1e3
+        boxes.append((kind, mesh(verts, faces)))
+    allowed = {tuple(sorted(int(n[-1]) for n in a["links"])) for a in res["collision"].get("allowed_contacts", [])}
+    env = np.full(len(q), np.inf)
+    own = np.full(len(q), np.inf)
+    tool0 = model.getFrameId("tool0")
+    for n, qn in enumerate(q):
+        pin.framesForwardKinematics(model, data, qn)
+        placed = []
+        for frame, name, geom, local in parts:
+            where = (data.oMi[frame] if frame <= 6 else data.oMf[tool0] * tcp) * local
+            half = np.array([0.0, 0.0, geom.lz / 2])
+            ends = (where.act(-half), where.act(half))
+            placed.append((frame, name, fcl.CollisionObject(geom, fcl.Transform(where.rotation, where.translation)),
+                           mesh([ends[0], ends[1], ends[1]], [(0, 1, 2)]), geom.radius))
+        for _frame, name, _, segment, radius in placed:
+            for kind, box in boxes:
+                d = fcl.distance(segment, box, fcl.DistanceRequest(), fcl.DistanceResult()) - radius
+                if name == "shank" and kind == "workpiece":
+                    d += 0.005  # the shank may come close to the part, only not touch it
+                env[n] = min(env[n], d)
+        for i in range(len(placed)):
+            for j in range(i + 1, len(placed)):
+                fi, fj = placed[i][0], placed[j][0]
+                if abs(fi - fj) >= 2 and tuple(sorted((fi, fj))) not in allowed:
+                    own[n] = min(own[n], fcl.distance(placed[i][2], placed[j][2], fcl.DistanceRequest(),
+                                                      fcl.DistanceResult()))
+    return env, own
+
+
+def test_the_plan_goes_around_the_clamp(fixture_doc, fixture_plan):
+    """Without the clamp the plan holds the wrist where the clamp stands (those states collide in the
+    fixture cell); with it the plan is a valid motion on other headings, and the clamp's band is real."""
+    plain = copy.deepcopy(fixture_doc)
+    plain["resource"]["cell"]["fixtures"] = []
+    free = plan_task(task_from_dict(plain, "plain", FIXTURE.parent).task)
+    task = fixture_plan.task
+    space = RmpSpace(task, fixture_plan.configuration, ValidityThresholds())
+    blocked = evaluate_path(space, free.path.k, free.path.dalpha)
+    assert not blocked.valid and any("fixture clamp" in v for v in blocked.violations)
+    assert (blocked.validity == Validity.COLLISION).sum() > 50
+    assert fixture_plan.path.valid, fixture_plan.path.violations
+    assert (fixture_plan.grid.validity == Validity.COLLISION).any()
+    # the clamp costs stiffness: the plan around it is no better than the free one
+    assert fixture_plan.path.mean_deviation_mm >= free.path.mean_deviation_mm - 1e-9
+    c = fixture_plan.path.clearance
+    assert c.required_mm == 5.0 and c.min_mm >= 5.0 - 1e-9 and "clamp" in c.pair
+
+
+def test_the_plan_keeps_the_clearance_at_every_sample_by_an_independent_check(fixture_doc, fixture_plan):
+    """Pinocchio (from the URDF) and python-fcl, not stiffmill's own code, measure the planned joint path:
+    every part keeps 5 mm from the table, the clamp and the block (the cutter's cutting length excepted),
+    non-adjacent links do not touch; and they agree with the plan's reported least clearance."""
+    q = fixture_plan.path.q
+    env, own = _fcl_clearances(fixture_doc, q)
+    assert np.all(env >= 0.005 - 1e-6), f"least clearance {env.min() * 1e3:.3f} mm at k {fixture_plan.path.k[np.argmin(env)]:g}"
+    assert np.all(own > 0)
+    c = fixture_plan.path.clearance
+    assert abs(env.min() * 1e3 - c.min_mm) < 1e-6  # the same geometry, measured twice
+    assert abs(own.min() * 1e3 - c.self_mm) < 1e-6
+
+
+def test_a_tool_pointing_into_the_table_is_refused_with_the_pair(fixture_doc):
+    """The square sunk 30 mm into the table: no state is free, and the error says which parts collide."""
+    doc = copy.deepcopy(fixture_doc)
+    doc["resource"]["cell"]["fixtures"] = []
+    doc["product"].pop("workpiece")
+    for e in doc["product"]["edges"]:
+        e["start_mm"][2] = e["end_mm"][2] = -30
+    task = task_from_dict(doc, "sunk", FIXTURE.parent).task
+    with pytest.raises(PlanningError) as err:
+        plan_task(task)
+    msg = str(err.value)
+    assert "COLLISION" in msg and "table" in msg, msg
+
+
+def test_a_larger_clearance_blocks_more_states(fixture_doc):
+    task = task_from_dict(fixture_doc, str(FIXTURE), FIXTURE.parent).task
+    counts = []
+    for clearance in (5.0, 60.0):
+        opts = PlanOptions(thresholds=ValidityThresholds(clearance_mm=clearance), k_step=20.0, dalpha_step_deg=5.0)
+        space = RmpSpace(task, task.configuration, opts.thresholds)
+        from stiffmill.core.planning import evaluate_grid
+
+        counts.append(int((evaluate_grid(space, 20.0, 5.0).validity == Validity.COLLISION).sum()))
+    assert counts[1] > counts[0] > 0
