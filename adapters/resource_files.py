@@ -100,12 +100,16 @@ def load_robot(robot: str | Path = "kuka_kr270_r2700_ultra") -> Robot:
         if unknown:
             raise InputError(w, unknown[0], f"is no link of the chain ({', '.join(names)})")
         collision = tuple(tuple(capsules(links.get(n, []), f"{w}.{n}")) for n in names)
-        for i, pair in enumerate(doc["collision"].get("allowed_contacts", [])):
+        contacts = doc["collision"].get("allowed_contacts", [])
+        if not isinstance(contacts, list):
+            raise InputError(f"{where}.collision.allowed_contacts", contacts, "must be a list of {\"links\": [two link names], \"reason\": ...}")
+        for i, pair in enumerate(contacts):
             wa = f"{where}.collision.allowed_contacts[{i}]"
-            if not isinstance(pair, dict) or sorted(pair.get("links", [None])) == [None] or \
-                    len(pair.get("links", [])) != 2 or any(n not in names for n in pair["links"]):
-                raise InputError(wa, pair, f"must be {{\"links\": [two of {', '.join(names)}], \"reason\": ...}}")
-            allowed.append(tuple(names.index(n) for n in pair["links"]))
+            links_of = pair.get("links") if isinstance(pair, dict) else None
+            if not (isinstance(links_of, list) and len(links_of) == 2 and all(n in names for n in links_of)
+                    and links_of[0] != links_of[1]):
+                raise InputError(wa, pair, f"must be {{\"links\": [two different links of {', '.join(names)}], \"reason\": ...}}")
+            allowed.append(tuple(names.index(n) for n in links_of))
     return Robot(str(doc.get("name", path.parent.name)), kin, opw, link_masses, collision, tuple(allowed))
 
 
@@ -116,14 +120,19 @@ def capsules(entries, where: str) -> list[Capsule]:
     out = []
     for i, e in enumerate(entries):
         w = f"{where}[{i}]"
+        if not isinstance(e, dict):
+            raise InputError(w, e, "must be a capsule {name, a_mm: [x, y, z], b_mm: [x, y, z], radius_mm}")
         try:
-            out.append(Capsule(str(e.get("name", i)), mm_to_m(np.asarray(_field(e, "a_mm", w), dtype=float)),
-                               mm_to_m(np.asarray(_field(e, "b_mm", w), dtype=float)),
-                               float(mm_to_m(_field(e, "radius_mm", w)))))
-        except (TypeError, ValueError, AttributeError) as exc:
-            raise InputError(w, e, f"is not a capsule {{name, a_mm: [x, y, z], b_mm: [x, y, z], radius_mm}}: {exc}") from None
-        except InputError as exc:
-            raise InputError(f"{w}: {exc.field}", exc.value, exc.problem) from None
+            a, b = (np.asarray(_field(e, key, w), dtype=float) for key in ("a_mm", "b_mm"))
+            r = float(_field(e, "radius_mm", w))
+        except (TypeError, ValueError):
+            raise InputError(w, e, "must be a capsule {name, a_mm: [x, y, z], b_mm: [x, y, z], radius_mm} of numbers") from None
+        for key, v in (("a_mm", a), ("b_mm", b)):
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise InputError(f"{w}.{key}", e[key], "must be three finite numbers (mm)")
+        if not (np.isfinite(r) and r > 0):
+            raise InputError(f"{w}.radius_mm", e["radius_mm"], "must be a positive number of mm")
+        out.append(Capsule(str(e.get("name", i)), mm_to_m(a), mm_to_m(b), float(mm_to_m(r))))
     return out
 
 
@@ -177,6 +186,8 @@ def load_tool(robot: str | Path = "kuka_kr270_r2700_ultra", tool: str = "spindle
         if "cutter" in c:
             cw = f"{w}.collision.cutter"
             length = float(mm_to_m(_field(c["cutter"], "length_mm", cw)))
+            if not length > 0:
+                raise InputError(f"{cw}.length_mm", length * 1e3, "must be positive (mm out of the holder)")
             cutting = float(mm_to_m(c["cutter"].get("cutting_length_mm", length * 1e3)))
             if not 0 < cutting <= length:
                 raise InputError(f"{cw}.cutting_length_mm", cutting * 1e3, f"must be within the cutter's length, 0 .. {length * 1e3:g} mm")

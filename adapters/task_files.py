@@ -286,25 +286,27 @@ def _edges(prod: _Doc) -> list[Edge]:
     return edges
 
 
-def box_of(d: _Doc, kind: str) -> Box:
+def box_of(d: _Doc, kind: str, default_name: str = "") -> Box:
     """A box of the cell: ``{"name", "size_mm": [x, y, z], "xyz_mm": centre, "rpy_deg": axes}`` (world)."""
-    try:
-        size = d.vector("size_mm")
-        pose = pose_from_xyz_mm_rpy_deg(d.vector("xyz_mm", [0, 0, 0]), d.vector("rpy_deg", [0, 0, 0]))
-        return Box(str(d.get("name", kind)), mm_to_m(np.asarray(size, dtype=float)) / 2, pose, kind)
-    except InputError as exc:
-        if exc.field.startswith(d.source):
-            raise
-        raise InputError(d.field("size_mm"), d.get("size_mm", None), exc.problem) from None
+    size = d.vector("size_mm")
+    xyz, rpy = d.vector("xyz_mm", [0, 0, 0]), d.vector("rpy_deg", [0, 0, 0])
+    for key, v in (("size_mm", size), ("xyz_mm", xyz), ("rpy_deg", rpy)):
+        if not all(np.isfinite(v)):
+            raise InputError(d.field(key), d.get(key), "must be finite numbers")
+    if min(size) <= 0:
+        raise InputError(d.field("size_mm"), d.get("size_mm"), "must be positive in x, y and z (mm)")
+    name = d.get("name", None)
+    return Box(str(name) if name is not None else (default_name or kind), mm_to_m(np.asarray(size)) / 2,
+               pose_from_xyz_mm_rpy_deg(xyz, rpy), kind)
 
 
-def _workpiece(prod: _Doc) -> Workpiece | None:
-    """The product's ``workpiece``: a box (``size_mm``, ``xyz_mm``, ``rpy_deg``), its triangle mesh."""
+def _workpiece(prod: _Doc) -> tuple[Workpiece | None, Box | None]:
+    """The product's ``workpiece``: a box (``size_mm``, ``xyz_mm``, ``rpy_deg``) and its triangle mesh."""
     if prod.get("workpiece", None) is None:
-        return None
+        return None, None
     box = box_of(prod.sub("workpiece"), "workpiece")
     v, t = box_mesh(-box.half_m, box.half_m)
-    return Workpiece(box.name, v @ box.pose[:3, :3].T + box.pose[:3, 3], t)
+    return Workpiece(box.name, v @ box.pose[:3, :3].T + box.pose[:3, 3], t), box
 
 
 def _cell(resd: _Doc) -> tuple:
@@ -319,15 +321,19 @@ def _cell(resd: _Doc) -> tuple:
     if not isinstance(fixtures, list):
         raise InputError(cell.field("fixtures"), fixtures, "must be a list of boxes {name, size_mm, xyz_mm, rpy_deg}")
     for i, f in enumerate(fixtures):
-        out.append(box_of(cell.child(f, f"{cell.path}.fixtures[{i}]"), "fixture"))
+        if not isinstance(f, dict):
+            raise InputError(cell.field("fixtures"), f, f"item {i} must be a box {{name, size_mm, xyz_mm, rpy_deg}}")
+        out.append(box_of(cell.child(f, f"{cell.path}.fixtures[{i}]"), "fixture", f"fixtures[{i}]"))
     return tuple(out)
 
 
-def _product(prod: _Doc) -> ProductModel:
+def _product(prod: _Doc) -> tuple[ProductModel, Box | None]:
+    """The product, and its workpiece as a box of the cell (None without one)."""
     edges = _edges(prod)
+    mesh, box = _workpiece(prod)
     try:
-        return ProductModel(tuple(edges), prod.number("l", 100.0), _workpiece(prod),
-                            allow_upward_tool=prod.flag("allow_upward_tool"))
+        return ProductModel(tuple(edges), prod.number("l", 100.0), mesh,
+                            allow_upward_tool=prod.flag("allow_upward_tool")), box
     except InputError as exc:
         number = getattr(exc, "edge_number", None)
         if number is None:
@@ -374,7 +380,7 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
         root = _Doc(data, "", source)
         if root.get("schema") != SCHEMA:
             raise InputError(root.field("schema"), root.get("schema"), f"must be {SCHEMA!r}")
-        product = _product(root.sub("product"))
+        product, workpiece_box = _product(root.sub("product"))
 
         proc = root.sub("process")
         cutting = _cutting(proc)
@@ -438,6 +444,8 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
         if isinstance(cfg, bool) or not isinstance(cfg, int) or not 0 <= cfg <= 7:
             raise InputError(resd.field("configuration"), cfg, "must be a KUKA Status 0..7")
         cell = _cell(resd)
+        if workpiece_box is not None:  # the box itself, oriented, not its mesh's bounding box
+            cell += (workpiece_box,)
         if cell:
             resource = replace(resource, obstacles=cell)
         task = MillingTask(product, process, resource, str(root.get("name", "")), cfg)

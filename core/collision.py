@@ -2,10 +2,11 @@
 
 The robot's links and the tool's parts are capsules (a segment with a radius: stated approximations of
 their bodies, stored as data beside the robot and tool); the cell -- the table, fixtures, and the
-workpiece's bounding box -- is boxes. Distances are computed in numpy over whole batches of states:
-capsule-capsule in closed form (the closest points of two segments), capsule-box by a golden-section
-search along the segment of the (convex) distance from a point to the box. The tests check both against
-python-fcl.
+workpiece's box -- is boxes. Distances are computed in numpy over whole batches of states:
+capsule-capsule in closed form (the closest points of two segments), capsule-box exactly, piece by piece
+of the (convex, piecewise quadratic) squared distance along the segment. The tests check both against
+python-fcl. All shapes of one computation are in one frame: :meth:`MillingTask.collision_model` gives
+the obstacles in the robot's base frame, where :func:`~stiffmill.core.robot.joint_frames` gives the links.
 
 Which pairs count (:func:`clearances`): every robot and tool part against every cell obstacle (the
 workpiece: except the cutter's cutting length, which is there to touch it; the rest of the cutter only
@@ -79,7 +80,8 @@ class CollisionModel:
 
     ``links``: per joint frame 1..6 (index 0..5) the capsules of that link in its frame; ``tool``: the
     tool's capsules in the flange frame (names :data:`CUTTING_PART`, :data:`CUTTER_PART` have their
-    roles, see the module docstring); ``obstacles``: the cell's boxes in the world; ``clearance_m``: the
+    roles, see the module docstring); ``obstacles``: the cell's boxes (in the links' frame: the robot's
+    base for :meth:`MillingTask.collision_model`); ``clearance_m``: the
     distance every robot and tool part keeps from the obstacles.
     """
 
@@ -117,12 +119,13 @@ class CollisionModel:
 
 @dataclass(frozen=True)
 class Clearances:
-    """Per state: the least distance of a robot or tool part to an obstacle (``env_m``, inf without
-    obstacles) and its pair (``env_pair``: index into :attr:`pairs`), the least distance between
+    """Per state: the distance of a robot or tool part to an obstacle for the pair of least margin
+    (``env_m``, inf without obstacles; ``env_pair``: index into :attr:`pairs`), the least distance between
     non-adjacent robot parts (``self_m``, ``self_pair``), and the margin over what is asked
-    (``margin_m`` = min(env - clearance, self); negative: a collision). Distances beyond
-    :data:`EXACT_WITHIN_M` are lower bounds (the broad phase did not look closer). The cutter's shank
-    against the workpiece counts its distance plus the clearance (it only may not touch the part)."""
+    (``margin_m`` = min(env - clearance, self); the cutter's shank keeps no clearance from the workpiece,
+    it only may not touch it; negative: a collision). Distances more than :data:`EXACT_WITHIN_M` beyond
+    what a pair must keep are lower bounds (the broad phase did not look closer); where parts overlap,
+    the overlap shown is at most the capsule's radius (a segment inside a box is at distance 0)."""
 
     env_m: np.ndarray
     env_pair: np.ndarray
@@ -130,7 +133,7 @@ class Clearances:
     self_pair: np.ndarray
     margin_m: np.ndarray
     pairs: tuple  # names (part, obstacle or part) of the env pairs, then of the self pairs
-    clearance_m: float
+    env_margin_m: np.ndarray  # env less what its pair must keep (the clearance; the shank: 0)
 
     def pair_name(self, i: int) -> str:
         """``part / obstacle`` (or ``part / part``) of pair index i ("" for -1: no pair)."""
@@ -138,7 +141,7 @@ class Clearances:
 
     def nearest(self) -> tuple[np.ndarray, np.ndarray]:
         """Per state the pair of least margin and that pair's distance (m)."""
-        env_first = self.env_m - self.clearance_m <= self.self_m
+        env_first = self.env_margin_m <= self.self_m
         return np.where(env_first, self.env_pair, self.self_pair), np.where(env_first, self.env_m, self.self_m)
 
 
@@ -238,7 +241,8 @@ def segment_box_distance(a, b, box: Box) -> np.ndarray:
 def clearances(model: CollisionModel, rot: np.ndarray, org: np.ndarray, flange: np.ndarray,
                exact_within_m: float | None = None) -> Clearances:
     """The clearances (:class:`Clearances`) of N states from their joint frames ``rot`` (N, 6, 3, 3),
-    ``org`` (N, 6, 3) and flange frames ``flange`` (N, 4, 4), all in the world (see :func:`_clearances`)."""
+    ``org`` (N, 6, 3) and flange frames ``flange`` (N, 4, 4), all in the frame of the model's obstacles
+    (see :func:`_clearances`)."""
     ends = []
     for frame, c in model.parts:
         R, o = (rot[:, frame], org[:, frame]) if frame < 6 else (flange[:, :3, :3], flange[:, :3, 3])
@@ -247,7 +251,7 @@ def clearances(model: CollisionModel, rot: np.ndarray, org: np.ndarray, flange: 
 
 
 def _clearances(model: CollisionModel, ends: list, n: int, exact_within_m: float | None) -> Clearances:
-    """The clearances of N states from each part's ends (a, b) as (3, N) rows in the world.
+    """The clearances of N states from each part's ends (a, b) as (3, N) rows in the obstacles' frame.
 
     Broad phase first: per pair a lower bound -- a box against the sphere around the segment (the
     distance from its midpoint less its half length), two segments by their spheres --; only the states
@@ -261,37 +265,40 @@ def _clearances(model: CollisionModel, ends: list, n: int, exact_within_m: float
     names = []
 
     def least(pairs, bound, exact, need):
-        """Over ``pairs``: per state the least distance (exact where the bound is near) and its pair."""
-        best = np.full(n, np.inf)
+        """Over ``pairs``: per state the distance of the pair of least margin (distance less what the pair
+        must keep, ``need(key)``; exact where the bound is near), that margin and the pair."""
+        dist = np.full(n, np.inf)
+        margin = np.full(n, np.inf)
         which = np.full(n, -1, dtype=np.int32)
         for key in pairs:
             d = bound(key)
-            near = np.flatnonzero(d - need < within)
+            keep = need(key)
+            near = np.flatnonzero(d - keep < within)
             if near.size:
                 d[near] = exact(key, near)
             names.append(key[-1])
-            closer = d < best
-            best[closer] = d[closer]
+            closer = d - keep < margin
+            margin[closer] = d[closer] - keep
+            dist[closer] = d[closer]
             which[closer] = len(names) - 1
-        return best, which
+        return dist, margin, which
 
     env_keys = [(m, box, (names_of[m], f"{box.kind} {box.name}")) for m, (_, c) in enumerate(parts)
                 for box in model.obstacles if not (box.kind == "workpiece" and c.name == CUTTING_PART)]
 
-    def shank(m, box) -> float:  # the shank may come close to the part, only not touch it
-        return model.clearance_m if box.kind == "workpiece" and parts[m][1].name == CUTTER_PART else 0.0
+    def env_need(key) -> float:  # the shank may come close to the part, only not touch it
+        m, box, _ = key
+        return 0.0 if box.kind == "workpiece" and parts[m][1].name == CUTTER_PART else model.clearance_m
 
     def env_bound(key):
         m, box, _ = key
-        return (_outside(_in_box(mids[m], box), box.half_m[:, None]) - halves[m] - parts[m][1].radius_m
-                + shank(m, box))
+        return _outside(_in_box(mids[m], box), box.half_m[:, None]) - halves[m] - parts[m][1].radius_m
 
     def env_exact(key, idx):
         m, box, _ = key
-        return (_segment_box(ends[m][0][:, idx], ends[m][1][:, idx], box) - parts[m][1].radius_m
-                + shank(m, box))
+        return _segment_box(ends[m][0][:, idx], ends[m][1][:, idx], box) - parts[m][1].radius_m
 
-    env, env_pair = least(env_keys, env_bound, env_exact, model.clearance_m)
+    env, env_margin, env_pair = least(env_keys, env_bound, env_exact, env_need)
     self_keys = [(m, k, (names_of[m], names_of[k])) for m, k in model.self_pairs()]
 
     def self_bound(key):
@@ -304,9 +311,8 @@ def _clearances(model: CollisionModel, ends: list, n: int, exact_within_m: float
         return (_segment_segment(ends[m][0][:, idx], ends[m][1][:, idx], ends[k][0][:, idx], ends[k][1][:, idx])
                 - parts[m][1].radius_m - parts[k][1].radius_m)
 
-    own, own_pair = least(self_keys, self_bound, self_exact, 0.0)
-    margin = np.minimum(env - model.clearance_m, own)
-    return Clearances(env, env_pair, own, own_pair, margin, tuple(names), model.clearance_m)
+    own, _, own_pair = least(self_keys, self_bound, self_exact, lambda key: 0.0)
+    return Clearances(env, env_pair, own, own_pair, np.minimum(env_margin, own), tuple(names), env_margin)
 
 
 def state_clearances(task, q, clearance_m: float, exact_within_m: float | None = None) -> Clearances | None:

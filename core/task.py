@@ -54,7 +54,8 @@ class MillingTask:
     def collision_model(self, clearance_m: float):
         """The cell's :class:`~stiffmill.core.collision.CollisionModel`: the robot's link capsules, the
         tool's parts (in the flange frame) with the cutter (the diameter of the widest process), the
-        resource's obstacles and the workpiece's bounding box; None if the robot has no collision shapes."""
+        resource's obstacles (with the workpiece's box where the task gives one) or else the workpiece
+        mesh's bounding box; None if the robot has no collision shapes."""
         from .collision import CUTTER_PART, CUTTING_PART, Box, Capsule, CollisionModel
 
         res = self.resource
@@ -78,7 +79,9 @@ class MillingTask:
         # compared in the robot's base frame (where joint_frames gives the links): the obstacles moved into it
         obstacles = [Box(b.name, b.half_m, np.linalg.inv(to_world) @ b.pose, b.kind) for b in res.obstacles]
         wp = getattr(self.product, "workpiece", None)
-        if wp is not None and len(wp.vertices):
+        if wp is not None and len(wp.vertices) and not any(b.kind == "workpiece" for b in res.obstacles):
+            # a mesh (an AML project's STL) as its bounding box in the world: conservative, and for a
+            # part with pockets or steps too much so (a mesh narrow phase is not there yet)
             lo, hi = wp.bounds
             box = Box.from_bounds(wp.name, lo, hi)
             obstacles.append(Box(box.name, box.half_m, np.linalg.inv(to_world) @ box.pose, "workpiece"))

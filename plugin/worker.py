@@ -74,6 +74,7 @@ def plan_request(payload: bytes, encoding: str, options: dict, progress=None, wo
     from stiffmill.adapters.outputs import pack_files, plan_files
     from stiffmill.adapters.plan_json import plan_json_text
     from stiffmill.core.planning.plan import PlanOptions, plan_task
+    from stiffmill.core.planning.rmp import ValidityThresholds
 
     from .projects import load_project, project_kind, request_toolpath_options, with_compliance_units
     from .protocol import ServiceError
@@ -96,7 +97,9 @@ def plan_request(payload: bytes, encoding: str, options: dict, progress=None, wo
     reply = o.pop("reply", "plan")
     program = program or "stiffmill"
     o.pop("timeout_s", None)
-    opts = PlanOptions(**o)
+    thresholds = ValidityThresholds(clearance_mm=float(o.pop("clearance_mm", 5.0)),
+                                    collisions=bool(o.pop("collisions", True)))
+    opts = PlanOptions(**o, thresholds=thresholds)
     states = grid_states(task, opts.k_step, opts.dalpha_step_deg)
     if states > max_states:
         shown = f"{states:,}" if states < 2 ** 63 else "more than 10^15"

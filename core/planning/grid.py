@@ -131,11 +131,12 @@ def evaluate_grid(space: RmpSpace, k_step: float = 1.0, dalpha_step_deg: float =
     if s.parts is not None:
         process = np.where(ok, np.linalg.norm(s.parts.process_m, axis=-1).reshape(shape) * 1e3, np.nan)
     refine_later = None
+    dev_fine: np.ndarray | None = dev_product
     if every > 1:
         circular = abs(hi - lo - 2 * np.pi) < 1e-9
         cost, q, validity, process, cubic = _refine(every, circular, cost, q, validity, process)
-        refine_later, dev_product = partial(cubic, dev_product), None  # most objectives never need it
-    return RmpGrid(space, k, a, cost, q, validity, time.perf_counter() - t0, dev_product, process, refine_later)
+        refine_later, dev_fine = partial(cubic, dev_product), None  # most objectives never need it
+    return RmpGrid(space, k, a, cost, q, validity, time.perf_counter() - t0, dev_fine, process, refine_later)
 
 
 def _neighbours(v: np.ndarray, circular: bool):
@@ -263,9 +264,10 @@ def _collision_detail(grid: RmpGrid, k: float) -> str:
     q = np.asarray(grid.q[i], dtype=float)
     thr = grid.space.thresholds
     c = state_clearances(grid.space.task, q, thr.clearance_mm / 1000.0)
-    if c is None or not np.isfinite(c.margin_m).any():
+    colliding = grid.validity[i, :q.shape[0]] == Validity.COLLISION
+    if c is None or not colliding.any():
         return ""
-    j = int(np.nanargmax(c.margin_m))
+    j = int(np.nanargmax(np.where(colliding, c.margin_m, -np.inf)))
     pair, dist = c.nearest()
     gap = f"{dist[j] * 1e3:.1f} mm apart" if dist[j] >= 0 else f"overlapping by {-dist[j] * 1e3:.1f} mm"
     return f" ({c.pair_name(int(pair[j]))} {gap} at the freest delta-alpha, {np.degrees(grid.dalpha[j]):g} deg)"

@@ -142,8 +142,10 @@ def _ranges(k: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
 @dataclass(frozen=True)
 class PathClearance:
     """The least distance along a path of a robot or tool part to the cell's obstacles (``min_mm``,
-    ``pair``, at ``k``) and between two non-adjacent robot parts (``self_mm``, ``self_pair``, ``self_k``),
-    against the ``required_mm`` clearance. Distances beyond 100 mm are lower bounds."""
+    ``pair``, at ``k``: the pair of least margin over what it must keep -- the clearance, none for the
+    cutter's shank against the workpiece) and between two non-adjacent robot parts (``self_mm``,
+    ``self_pair``, ``self_k``), against the ``required_mm`` clearance. Distances more than 100 mm beyond
+    what a pair must keep are lower bounds."""
 
     min_mm: float
     pair: str
@@ -164,13 +166,15 @@ def path_clearance(space: RmpSpace, k: np.ndarray, q: np.ndarray) -> tuple["Path
     if c is None:
         return None, []
 
-    def least(d, pair):
-        if not np.isfinite(d).any():
+    def least(d: np.ndarray, by: np.ndarray, pair: np.ndarray) -> tuple[float, str, float | None]:
+        """(distance mm, pair, k) of the sample where ``by`` is least."""
+        if not np.isfinite(by).any():
             return float("inf"), "", None
-        i = int(np.nanargmin(d))
+        i = int(np.nanargmin(by))
         return float(d[i] * 1e3), c.pair_name(int(pair[i])), float(k[i])
 
-    env, self_ = least(c.env_m, c.env_pair), least(c.self_m, c.self_pair)
+    env = least(c.env_m, c.env_margin_m, c.env_pair)  # the pair of least margin: the shank keeps none
+    own = least(c.self_m, c.self_m, c.self_pair)
     words = []
     bad = np.nan_to_num(c.margin_m, nan=np.inf) < 0
     pair, dist = c.nearest()
@@ -180,7 +184,7 @@ def path_clearance(space: RmpSpace, k: np.ndarray, q: np.ndarray) -> tuple["Path
         gap = f"{dist[i] * 1e3:.1f} mm apart" if dist[i] >= 0 else f"overlapping by {-dist[i] * 1e3:.1f} mm"
         words.append(f"collision at k {a:g}..{b:g}: {c.pair_name(int(pair[i]))} {gap} at k {k[i]:g} "
                      f"(clearance asked {thr.clearance_mm:g} mm from obstacles, robot parts may not touch)")
-    return PathClearance(*env, *self_, float(thr.clearance_mm)), words
+    return PathClearance(env[0], env[1], env[2], own[0], own[1], own[2], float(thr.clearance_mm)), words
 
 
 def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) -> EvaluatedPath:

@@ -103,7 +103,8 @@ def state_validity(task: MillingTask, q: np.ndarray, reachable: np.ndarray,
         idx = np.flatnonzero(flat == Validity.VALID)  # only states valid otherwise are measured
         if idx.size:
             c = state_clearances(task, q.reshape(-1, 6)[idx], thresholds.clearance_mm / 1000.0, exact_within_m=0.0)
-            flat[idx[c.margin_m < 0]] = Validity.COLLISION
+            if c is not None:
+                flat[idx[c.margin_m < 0]] = Validity.COLLISION
     return out
 
 

@@ -533,8 +533,9 @@ def _world_parts(model, rot, org, flange):
 
 
 def _fcl_clearances(model, rot, org, flange):
-    """Per state with fcl: (env distance, env pair, self distance, self pair, margin), the env distance
-    of the cutter's shank to the workpiece raised by the clearance (no clearance asked of it)."""
+    """Per state with fcl: (env distance, env pair, self distance, self pair, margin), the env pair the one
+    of least margin (its distance less what it must keep: the clearance, none for the cutter's shank
+    against the workpiece)."""
     out = []
     for s in range(rot.shape[0]):
         parts = _world_parts(model, rot[s], org[s], flange[s])
@@ -544,14 +545,13 @@ def _fcl_clearances(model, rot, org, flange):
                 if box.kind == "workpiece" and cname == CUTTING_PART:
                     continue
                 d = _fcl_segment_box(a, b, box.half_m, box.pose[:3, :3], box.pose[:3, 3]) - r
-                if box.kind == "workpiece" and cname == CUTTER_PART:
-                    d += model.clearance_m
-                env.append((d, (name, f"{box.kind} {box.name}")))
+                keep = 0.0 if box.kind == "workpiece" and cname == CUTTER_PART else model.clearance_m
+                env.append((d - keep, d, (name, f"{box.kind} {box.name}")))
         own = [(_fcl_segment_segment(a1, b1, a2, b2) - r1 - r2, (n1, n2))
                for m, (f1, _c1, n1, a1, b1, r1) in enumerate(parts)
                for (f2, _c2, n2, a2, b2, r2) in parts[m + 1:] if abs(f1 - f2) >= 2]
         e, o = min(env, key=lambda x: x[0]), min(own, key=lambda x: x[0])
-        out.append((e[0], e[1], o[0], o[1], min(e[0] - model.clearance_m, o[0])))
+        out.append((e[1], e[2], o[0], o[1], min(e[0], o[0])))
     return out
 
 
@@ -561,25 +561,25 @@ def test_clearances_hand_values():
        - 0.04 = 0.021803 (wrist end (1.2, 0, 0.7) to holder top (1.25, 0, 0.6); frame indices 4 and 6,
        two apart), margin min(0.1 - 0.005, 0.021803) = 0.021803;
     1: the same (the table is square about z, the robot moved rigidly);
-    2: env 0.02 - 0.01 + 0.005 = 0.015 (shank bottom z 0.22 over the block's top 0.2: no clearance
-       asked of it, so its margin is its plain distance 0.01), self 0.021803, margin 0.01;
+    2: env 0.02 - 0.01 = 0.01 (shank bottom z 0.22 over the block's top 0.2: no clearance asked of it,
+       so its margin is its distance 0.01, the least of the state), self 0.021803, margin 0.01;
     3: env 0.1, self 0.05 - 0.05 - 0.04 = -0.04 (wrist z 0.7 over the holder z 0.65, x 1.17..1.2 in
        common), margin -0.04 (a collision)."""
     rot, org, flange = _states()
     c = clearances(MODEL, rot, org, flange)
     wrist_holder = np.hypot(0.05, 0.1) - 0.05 - 0.04
-    np.testing.assert_allclose(c.env_m, [0.1, 0.1, 0.015, 0.1], atol=1e-9)
+    np.testing.assert_allclose(c.env_m, [0.1, 0.1, 0.01, 0.1], atol=1e-9)
     np.testing.assert_allclose(c.self_m, [wrist_holder, wrist_holder, wrist_holder, -0.04], atol=1e-9)
     np.testing.assert_allclose(c.margin_m, [wrist_holder, wrist_holder, 0.01, -0.04], atol=1e-9)
     assert [c.pair_name(i) for i in c.env_pair] == [
         "link 1 column / table top", "link 1 column / table top",
         f"tool {CUTTER_PART} / workpiece block", "link 1 column / table top"]
     assert [c.pair_name(i) for i in c.self_pair] == ["link 5 wrist / tool holder"] * 4
-    assert c.clearance_m == CLEARANCE_M
+    np.testing.assert_allclose(c.env_margin_m, [0.1 - CLEARANCE_M, 0.1 - CLEARANCE_M, 0.01, 0.1 - CLEARANCE_M], atol=1e-9)
     which, dist = c.nearest()
     assert [c.pair_name(i) for i in which] == ["link 5 wrist / tool holder"] * 2 + [
         f"tool {CUTTER_PART} / workpiece block", "link 5 wrist / tool holder"]
-    np.testing.assert_allclose(dist, [wrist_holder, wrist_holder, 0.015, -0.04], atol=1e-9)
+    np.testing.assert_allclose(dist, [wrist_holder, wrist_holder, 0.01, -0.04], atol=1e-9)
 
 
 def test_clearances_match_fcl():
@@ -617,7 +617,7 @@ def test_clearances_match_fcl():
 def test_cutting_length_exempt_cutter_shank_without_clearance():
     """Milling (state 2): the cutting length is 0.03 deep in the block, yet exempt (no such pair; it is
     still checked against the table: 0.17 - 0.01 = 0.16); the shank keeps no clearance from the
-    block: its margin is its plain distance 0.01 and its env value that plus the clearance. Renamed, the
+    block: its margin and its env distance are its plain distance 0.01. Renamed, the
     same parts lose their roles: an ordinary cutting part would give -0.01 (0 to the box, less its
     radius), an ordinary shank the margin 0.01 - 0.005 = 0.005."""
     rot, org, flange = _states()
@@ -627,7 +627,7 @@ def test_cutting_length_exempt_cutter_shank_without_clearance():
     assert f"tool {CUTTING_PART} / table top" in names
     assert f"tool {CUTTER_PART} / workpiece block" in names
     assert c.margin_m[0] == pytest.approx(0.01, abs=1e-9)
-    assert c.env_m[0] == pytest.approx(0.01 + CLEARANCE_M, abs=1e-9)
+    assert c.env_m[0] == pytest.approx(0.01, abs=1e-9)
     # the cutting part against the table alone, with fcl
     cut = _world_parts(MODEL, rot[2], org[2], flange[2])[-1]
     assert cut[1] == CUTTING_PART

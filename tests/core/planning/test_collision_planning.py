@@ -165,3 +165,14 @@ def test_a_larger_clearance_blocks_more_states(fixture_doc):
 
         counts.append(int((evaluate_grid(space, 20.0, 5.0).validity == Validity.COLLISION).sum()))
     assert counts[1] > counts[0] > 0
+
+
+def test_a_turned_workpiece_box_stays_its_own_size(fixture_doc):
+    """A task's workpiece box turned 45 deg about z is an obstacle of its own sizes and axes, not the
+    bounding box of its mesh (283 mm across)."""
+    doc = copy.deepcopy(fixture_doc)
+    doc["product"]["workpiece"]["rpy_deg"] = [0, 0, 45]
+    model = task_from_dict(doc, "turned", FIXTURE.parent).task.collision_model(0.005)
+    (block,) = [b for b in model.obstacles if b.kind == "workpiece"]
+    np.testing.assert_allclose(block.half_m * 2e3, [200, 200, 100], atol=1e-9)
+    np.testing.assert_allclose(block.pose[:3, 0], [np.sqrt(0.5), np.sqrt(0.5), 0], atol=1e-12)
