@@ -23,7 +23,7 @@ from ._checks import finite_array, finite_scalar
 from .errors import InputError
 
 __all__ = ["Capsule", "Box", "CollisionModel", "Clearances", "segment_distance", "segment_box_distance",
-           "clearances", "state_clearances", "point_box_distance", "DEFAULT_CLEARANCE_MM", "CUTTING_PART", "CUTTER_PART"]
+           "clearances", "state_clearances", "part_ends", "point_box_distance", "DEFAULT_CLEARANCE_MM", "CUTTING_PART", "CUTTER_PART"]
 
 DEFAULT_CLEARANCE_MM = 5.0
 # tool part names with a role in the checks
@@ -320,11 +320,25 @@ def state_clearances(task, q, clearance_m: float, exact_within_m: float | None =
     collision shapes. States with nan joints (unreachable) get nan distances. ``exact_within_m``: see
     :func:`_clearances`. The parts' ends come straight from the forward kinematics' rows (no (N, 6, 3, 3)
     frames built)."""
-    from . import _kernel
-
     model = task.collision_model(clearance_m)
     if model is None:
         return None
+    q = np.asarray(q, dtype=float).reshape(-1, 6)
+    n = q.shape[0]
+    ends = part_ends(task, model, q)
+    out = _clearances(model, ends, n, exact_within_m)
+    bad = np.isnan(q).any(axis=1)
+    if bad.any():
+        for arr in (out.env_m, out.self_m, out.margin_m):
+            arr[bad] = np.nan
+    return out
+
+
+def part_ends(task, model: CollisionModel, q: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Each part's ends (a, b) as (3, N) rows in the robot's base frame for joint values q (N, 6), straight
+    from the forward kinematics' rows (no (N, 6, 3, 3) frames built); nan joints are taken as 0."""
+    from . import _kernel
+
     kin = task.resource.robot.kinematics
     q = np.asarray(q, dtype=float).reshape(-1, 6)
     n = q.shape[0]
@@ -339,10 +353,4 @@ def state_clearances(task, q, clearance_m: float, exact_within_m: float | None =
             _kernel.mul(R[r][0], float(p[0])), _kernel.mul(R[r][1], float(p[1]))), _kernel.mul(R[r][2], float(p[2])))), n)
             for r in range(3)])
 
-    ends = [(world(frame, c.a), world(frame, c.b)) for frame, c in model.parts]
-    out = _clearances(model, ends, n, exact_within_m)
-    bad = np.isnan(q).any(axis=1)
-    if bad.any():
-        for arr in (out.env_m, out.self_m, out.margin_m):
-            arr[bad] = np.nan
-    return out
+    return [(world(frame, c.a), world(frame, c.b)) for frame, c in model.parts]

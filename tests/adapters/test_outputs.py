@@ -83,14 +83,14 @@ def test_costmap_npz_holds_the_grid_and_the_paths(plan, square):
 
 def test_plan_files_and_their_zip(plan, tmp_path):
     files = plan_files(plan, "square", warnings=["w1"])
-    assert sorted(files) == ["costmap.npz", "costmap.png", "deviation.png", "joints.csv", "plan.json",
+    assert sorted(files) == ["cell.png", "costmap.npz", "costmap.png", "deviation.png", "joints.csv", "plan.json",
                              "square.dat", "square.src"]
     back = unpack_files(pack_files(files))
     assert sorted(back) == sorted(files)
     for name, content in files.items():
         assert back[name] == (content.encode() if isinstance(content, str) else content)
     written = write_outputs(back, tmp_path)
-    assert len(written) == 7 and b'"warnings":["w1"]' in (tmp_path / "plan.json").read_bytes()
+    assert len(written) == len(files) and b'"warnings":["w1"]' in (tmp_path / "plan.json").read_bytes()
 
 
 def _zip(members: dict) -> bytes:

@@ -71,8 +71,8 @@ def test_plan_writes_outputs_all_or_nothing(square_path, tmp_path):
     r = _run("plan", str(bad), "--out", str(out))
     assert r.returncode == 2 and "nothing to plan" in r.stderr
     assert (out / "plan.json").read_bytes() == before
-    assert sorted(p.name for p in out.iterdir()) == ["costmap.npz", "costmap.png", "deviation.png", "joints.csv",
-                                                     "plan.json", "task.dat", "task.src"]
+    assert sorted(p.name for p in out.iterdir()) == ["cell.png", "costmap.npz", "costmap.png", "deviation.png",
+                                                     "joints.csv", "plan.json", "task.dat", "task.src"]
 
 
 def test_write_outputs_is_all_or_nothing(tmp_path):

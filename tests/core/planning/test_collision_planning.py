@@ -176,3 +176,15 @@ def test_a_turned_workpiece_box_stays_its_own_size(fixture_doc):
     (block,) = [b for b in model.obstacles if b.kind == "workpiece"]
     np.testing.assert_allclose(block.half_m * 2e3, [200, 200, 100], atol=1e-9)
     np.testing.assert_allclose(block.pose[:3, 0], [np.sqrt(0.5), np.sqrt(0.5), 0], atol=1e-12)
+
+
+def test_the_cell_picture_is_drawn_where_the_robot_has_shapes(fixture_plan):
+    """cell.png of the fixture plan is a PNG; a robot without collision shapes gets none."""
+    from dataclasses import replace
+
+    from stiffmill.adapters.cell_plot import cell_png
+
+    assert cell_png(fixture_plan)[:8] == b"\x89PNG\r\n\x1a\n"
+    robot = replace(fixture_plan.task.resource.robot, collision=None)
+    bare = replace(fixture_plan, task=replace(fixture_plan.task, resource=replace(fixture_plan.task.resource, robot=robot)))
+    assert cell_png(bare) is None
