@@ -70,12 +70,10 @@ def _line(ax, x, y, **style):
     return ax.plot(*_thin(x, y, int(ax.bbox.width)), **style)
 
 
-def _corners(ax, plan: Plan) -> np.ndarray:
-    """Lines at the corners of the edges, or at the links between toolpath segments (at most 200); their k."""
+def _corners(ax, plan: Plan) -> None:
+    """Lines at the corners of the edges, or at the links between toolpath segments (at most 200)."""
     ck = np.asarray(plan.task.product.corner_k, dtype=float)
-    ck = ck[:: max(1, ck.size // 200)]
-    _vertical_lines(ax, ck)
-    return ck
+    _vertical_lines(ax, ck[:: max(1, ck.size // 200)])
 
 
 def _vertical_lines(ax, k) -> None:

@@ -127,12 +127,11 @@ def capsules(entries, where: str) -> list[Capsule]:
             r = float(_field(e, "radius_mm", w))
         except (TypeError, ValueError):
             raise InputError(w, e, "must be a capsule {name, a_mm: [x, y, z], b_mm: [x, y, z], radius_mm} of numbers") from None
-        for key, v in (("a_mm", a), ("b_mm", b)):
-            if v.shape != (3,) or not np.all(np.isfinite(v)):
-                raise InputError(f"{w}.{key}", e[key], "must be three finite numbers (mm)")
-        if not (np.isfinite(r) and r > 0):
-            raise InputError(f"{w}.radius_mm", e["radius_mm"], "must be a positive number of mm")
-        out.append(Capsule(str(e.get("name", i)), mm_to_m(a), mm_to_m(b), float(mm_to_m(r))))
+        try:
+            out.append(Capsule(str(e.get("name", i)), mm_to_m(a), mm_to_m(b), float(mm_to_m(r))))
+        except InputError as exc:  # the capsule's own checks, named as the file writes them
+            key = {"a": "a_mm", "b": "b_mm", "radius": "radius_mm"}[exc.field.rsplit(".", 1)[-1]]
+            raise InputError(f"{w}.{key}", e[key], exc.problem) from None
     return out
 
 

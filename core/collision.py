@@ -139,6 +139,12 @@ class Clearances:
         """``part / obstacle`` (or ``part / part``) of pair index i ("" for -1: no pair)."""
         return " / ".join(self.pairs[i]) if i >= 0 else ""
 
+    def describe(self, i: int) -> str:
+        """State i's nearest pair in words: ``part / obstacle 3.2 mm apart`` or ``... overlapping by 4.0 mm``."""
+        pair, dist = self.nearest()
+        d = float(dist[i]) * 1e3
+        return f"{self.pair_name(int(pair[i]))} " + (f"{d:.1f} mm apart" if d >= 0 else f"overlapping by {-d:.1f} mm")
+
     def nearest(self) -> tuple[np.ndarray, np.ndarray]:
         """Per state the pair of least margin and that pair's distance (m)."""
         env_first = self.env_margin_m <= self.self_m

@@ -62,7 +62,6 @@ class MillingTask:
         robot, tool = res.robot, res.tool
         if robot.collision is None:
             return None
-        to_world = res.base_in_world
 
         def in_flange(c: Capsule) -> Capsule:
             t = tool.flange_to_tcp
@@ -77,14 +76,15 @@ class MillingTask:
                 parts.append(in_flange(Capsule(CUTTER_PART, np.array([0.0, 0.0, -float(tool.cutter_length_m)]),
                                                np.array([0.0, 0.0, -cut]), r)))
         # compared in the robot's base frame (where joint_frames gives the links): the obstacles moved into it
-        obstacles = [Box(b.name, b.half_m, np.linalg.inv(to_world) @ b.pose, b.kind) for b in res.obstacles]
+        to_base = res.world_in_base
+        obstacles = [Box(b.name, b.half_m, to_base @ b.pose, b.kind) for b in res.obstacles]
         wp = getattr(self.product, "workpiece", None)
         if wp is not None and len(wp.vertices) and not any(b.kind == "workpiece" for b in res.obstacles):
             # a mesh (an AML project's STL) as its bounding box in the world: conservative, and for a
             # part with pockets or steps too much so (a mesh narrow phase is not there yet)
             lo, hi = wp.bounds
             box = Box.from_bounds(wp.name, lo, hi)
-            obstacles.append(Box(box.name, box.half_m, np.linalg.inv(to_world) @ box.pose, "workpiece"))
+            obstacles.append(Box(box.name, box.half_m, to_base @ box.pose, "workpiece"))
         return CollisionModel(tuple(robot.collision), tuple(parts), tuple(obstacles), float(clearance_m),
                               frozenset(tuple(p) for p in robot.collision_allowed))
 

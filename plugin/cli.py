@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 
+from stiffmill.core.collision import DEFAULT_CLEARANCE_MM
 from stiffmill.core.compliance import COMPLIANCE_UNITS
 from stiffmill.core.errors import InputError, StiffmillError
 
@@ -464,7 +465,7 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--exact-dalpha-step-deg", type=float, default=None,
                     help="evaluate the state cost exactly every this many deg and interpolate between (default: "
                          "every grid step on edge tasks, 12 deg on toolpaths)")
-    pl.add_argument("--clearance-mm", type=float, default=5.0,
+    pl.add_argument("--clearance-mm", type=float, default=DEFAULT_CLEARANCE_MM,
                     help="distance every robot and tool part keeps from the cell's obstacles (table, fixtures, "
                          "workpiece; default 5 mm)")
     pl.add_argument("--no-collisions", action="store_true", help="do not check collisions")

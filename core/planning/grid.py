@@ -268,9 +268,7 @@ def _collision_detail(grid: RmpGrid, k: float) -> str:
     if c is None or not colliding.any():
         return ""
     j = int(np.nanargmax(np.where(colliding, c.margin_m, -np.inf)))
-    pair, dist = c.nearest()
-    gap = f"{dist[j] * 1e3:.1f} mm apart" if dist[j] >= 0 else f"overlapping by {-dist[j] * 1e3:.1f} mm"
-    return f" ({c.pair_name(int(pair[j]))} {gap} at the freest delta-alpha, {np.degrees(grid.dalpha[j]):g} deg)"
+    return f" ({c.describe(j)} at the freest delta-alpha, {np.degrees(grid.dalpha[j]):g} deg)"
 
 
 # Eq. 15

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..collision import state_clearances
+from ..collision import Clearances, state_clearances
 from ..cost import DeviationParts, StateStatus, state_cost, tcp_frames
 from ..errors import InputError
 from ..ik import status_of
@@ -156,13 +156,16 @@ class PathClearance:
     required_mm: float
 
 
-def path_clearance(space: RmpSpace, k: np.ndarray, q: np.ndarray) -> tuple["PathClearance | None", list[str]]:
-    """The clearance along samples k with joints q (N, 6), and a sentence per stretch in collision (its
-    nearest pair and distance); (None, []) where the task has no collision shapes or checks are off."""
+def path_clearance(space: RmpSpace, k: np.ndarray, q: np.ndarray,
+                   c: Clearances | None = None) -> tuple["PathClearance | None", list[str]]:
+    """The clearance along samples k with joints q (N, 6) (their clearances ``c`` where the caller has
+    them), and a sentence per stretch in collision (its nearest pair and distance); (None, []) where the
+    task has no collision shapes or checks are off."""
     thr = space.thresholds
     if not thr.collisions:
         return None, []
-    c = state_clearances(space.task, q, thr.clearance_mm / 1000.0)
+    if c is None:
+        c = state_clearances(space.task, q, thr.clearance_mm / 1000.0)
     if c is None:
         return None, []
 
@@ -177,12 +180,10 @@ def path_clearance(space: RmpSpace, k: np.ndarray, q: np.ndarray) -> tuple["Path
     own = least(c.self_m, c.self_m, c.self_pair)
     words = []
     bad = np.nan_to_num(c.margin_m, nan=np.inf) < 0
-    pair, dist = c.nearest()
     for a, b in _ranges(k, bad):
         idx = np.flatnonzero(bad & (k >= a) & (k <= b))
         i = idx[int(np.argmin(c.margin_m[idx]))]
-        gap = f"{dist[i] * 1e3:.1f} mm apart" if dist[i] >= 0 else f"overlapping by {-dist[i] * 1e3:.1f} mm"
-        words.append(f"collision at k {a:g}..{b:g}: {c.pair_name(int(pair[i]))} {gap} at k {k[i]:g} "
+        words.append(f"collision at k {a:g}..{b:g}: {c.describe(int(i))} at k {k[i]:g} "
                      f"(clearance asked {thr.clearance_mm:g} mm from obstacles, robot parts may not touch)")
     return PathClearance(env[0], env[1], env[2], own[0], own[1], own[2], float(thr.clearance_mm)), words
 
@@ -193,7 +194,9 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
     k = np.asarray(k, dtype=float)
     da = np.asarray(dalpha, dtype=float)
     s = state_cost(task, k, da, cfg, parts=True)
-    validity = state_validity(task, s.q, s.status != StateStatus.UNREACHABLE, thr)
+    # the clearances once: for the validity and for the report
+    near = state_clearances(task, s.q, thr.clearance_mm / 1000.0) if thr.collisions else None
+    validity = state_validity(task, s.q, s.status != StateStatus.UNREACHABLE, thr, near)
     cost_mm = np.where(validity == Validity.VALID, s.cost_m * 1e3, np.nan)
     psi_deg = np.degrees(np.unwrap(da + space.heading_offset(k)))
     violations: list[str] = []
@@ -201,7 +204,7 @@ def evaluate_path(space: RmpSpace, k, dalpha, epsilon: float = DEFAULT_EPSILON) 
     for code in sorted(set(validity.tolist()) - {Validity.VALID, Validity.COLLISION}):
         spans = ", ".join(f"{a:g}..{b:g}" if a != b else f"{a:g}" for a, b in _ranges(k, validity == code))
         violations.append(f"invalid states ({Validity(code).name}) at k {spans}")
-    clearance, collided = path_clearance(space, k, s.q)
+    clearance, collided = path_clearance(space, k, s.q, near)
     violations += collided
     if np.any(np.diff(k) < 0):
         violations.append(f"k decreases at k {', '.join(f'{x:g}' for x in k[1:][np.diff(k) < 0][:5])}")

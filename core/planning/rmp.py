@@ -29,7 +29,7 @@ import numpy as np
 
 from .._checks import finite_scalar
 from ..errors import InputError, PlanningError
-from ..collision import state_clearances
+from ..collision import DEFAULT_CLEARANCE_MM, Clearances, state_clearances
 from ..ik import elbow_threshold, shoulder_distance_m, within_limits
 from ..task import MillingTask
 
@@ -71,20 +71,25 @@ class ValidityThresholds:
     shoulder_m: float = 0.1
     joint_speed_fraction: float = 1.0
     corner_stops: bool = True
-    clearance_mm: float = 5.0
+    clearance_mm: float = DEFAULT_CLEARANCE_MM
     collisions: bool = True
 
     def __post_init__(self):
         for name in ("joint_margin_deg", "wrist_deg", "elbow_deg", "shoulder_m", "clearance_mm"):
             finite_scalar(f"validity.{name}", getattr(self, name), nonnegative=True)
+        if not isinstance(self.collisions, (bool, np.bool_)):
+            raise InputError("validity.collisions", self.collisions, "must be true or false")
         f = finite_scalar("validity.joint_speed_fraction", self.joint_speed_fraction, positive=True)
         if f > 1.0:
             raise InputError("validity.joint_speed_fraction", f, "cannot exceed 1 (the rated speed)")
 
 
 def state_validity(task: MillingTask, q: np.ndarray, reachable: np.ndarray,
-                   thresholds: ValidityThresholds) -> np.ndarray:
-    """Validity code (...) of states with joint values q (..., 6) and IK reachability (...)."""
+                   thresholds: ValidityThresholds, clearances: Clearances | None = None) -> np.ndarray:
+    """Validity code (...) of states with joint values q (..., 6) and IK reachability (...).
+
+    ``clearances`` of all the states (flattened), where the caller has them already; else the states
+    valid otherwise are measured here."""
     robot = task.resource.robot
     q = np.asarray(q, dtype=float)
     out = np.full(q.shape[:-1], Validity.VALID, dtype=np.int8)
@@ -101,7 +106,9 @@ def state_validity(task: MillingTask, q: np.ndarray, reachable: np.ndarray,
     if thresholds.collisions and task.resource.robot.collision is not None:
         flat = out.reshape(-1)
         idx = np.flatnonzero(flat == Validity.VALID)  # only states valid otherwise are measured
-        if idx.size:
+        if clearances is not None:
+            flat[idx[clearances.margin_m[idx] < 0]] = Validity.COLLISION
+        elif idx.size:
             c = state_clearances(task, q.reshape(-1, 6)[idx], thresholds.clearance_mm / 1000.0, exact_within_m=0.0)
             if c is not None:
                 flat[idx[c.margin_m < 0]] = Validity.COLLISION
