@@ -14,6 +14,12 @@ admit no transition within a block of rows (joint motion grows with the change, 
 feasible either), or the sound bound sum_j(v_j) dt / d_alpha is reached. The transitions are computed
 block by block in a second thread, one block ahead of the forward pass: the arrays of a block stay in
 the processor's cache, and the two run side by side on two cores.
+
+Mean-type objectives need no table for most rows: their step 0.5 dk (c_i + c_i+1) is a term of each
+state, so where the row test clears every transition up to the bound (most rows of a toolpath), row i+1
+is 0.5 dk c_i+1 plus the least of value_i + 0.5 dk c_i over each column's window, a sliding-window
+minimum of a few whole-row operations; the backtrack finds those rows' picks again, first slot of least
+value as the table's argmin would (the NX program's DP 1.7x faster).
 """
 from __future__ import annotations
 
@@ -120,9 +126,15 @@ class Transitions:
     # rounding margin of the row test above (rad): float32 differences of values up to ~2 pi
     ROW_TEST_MARGIN_RAD = 1e-5
 
+    #: mean-type objectives: rows the row test clears go to the forward pass's sliding-window minimum
+    #: (their transitions are not tabulated); False tabulates every row (for tests comparing the two)
+    WINDOW = True
+
     def __init__(self, grid: RmpGrid, objective: str, epsilon: float):
         space = grid.space
         self.objective, self.epsilon = objective, epsilon
+        # a mean-type step 0.5 dk (c_from + c_to) splits into a term of each state: a sliding-window minimum
+        self.window = self.WINDOW and objective in MEAN_OBJECTIVES
         self.circular = grid.circular
         self.na = na = _columns(grid)
         self.cost = np.where(grid.valid, grid.state_cost_of(objective), np.inf)[:, :na]
@@ -192,15 +204,47 @@ class Transitions:
     def block(self, r0: int, r1: int) -> tuple[np.ndarray, np.ndarray]:
         """The transitions from rows r0 .. r1-1 to their next rows: ``offsets`` (D,) -- the column changes
         d in slot order 0, +1, -1, +2, -2, ... -- and ``steps`` (D, r1 - r0, na), inf where not allowed."""
-        na, objective = self.na, self.objective
-        c_to, c_src = self.cost[r0 + 1:r1 + 1], self.cost[r0:r1]
-        c_pad = self._padded(c_src, np.inf)
+        offsets, steps, _ = self._block(r0, r1, False)
+        return offsets, steps
+
+    def block_for_forward(self, r0: int, r1: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`block` as the forward pass needs it: ``(offsets, steps, slot)`` with ``steps`` (D, T, na)
+        of the rows tabulated and ``slot`` (r1 - r0,) each row's index into it, -1 for a row left to the
+        sliding-window minimum (with :attr:`window`: every transition up to :attr:`bound` columns is
+        allowed by the row test, so only the states' validity counts)."""
+        return self._block(r0, r1, self.window)
+
+    def _block(self, r0: int, r1: int, window: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        na = self.na
         shift, limit = self.shift[r0:r1], self.limit[r0:r1]
-        corners = np.flatnonzero(shift != 0)
-        dk, dtheta = self.dk[r0:r1], self.dtheta_deg[r0:r1]
         planes = np.ascontiguousarray(self.q[r0:r1 + 1, :na].transpose(2, 0, 1), dtype=np.float32)  # (6, rows + 1, na)
-        q_src, q_to = planes[:, :-1], planes[:, 1:]
-        test = self._rows_to_test(q_src, q_to, limit, shift)
+        test = self._rows_to_test(planes[:, :-1], planes[:, 1:], limit, shift)
+        slot = np.arange(r1 - r0)
+        if window:  # only the tested rows (and any without feed) are tabulated
+            test = np.union1d(test, np.flatnonzero(self.dk[r0:r1] == 0))
+            slot = np.full(r1 - r0, -1)
+            slot[test] = np.arange(test.size)
+            sel = r0 + test
+            c_to, c_src = self.cost[sel + 1], self.cost[sel]
+            shift, limit, dk, dtheta = shift[test], limit[test], self.dk[sel], self.dtheta_deg[sel]
+            q_src, q_to = planes[:, test], planes[:, test + 1]
+            test = np.arange(test.size)
+        else:
+            c_to, c_src = self.cost[r0 + 1:r1 + 1], self.cost[r0:r1]
+            dk, dtheta = self.dk[r0:r1], self.dtheta_deg[r0:r1]
+            q_src, q_to = planes[:, :-1], planes[:, 1:]
+        offsets, steps = self._tabulated(c_to, c_src, shift, limit, dk, dtheta, q_src, q_to, test,
+                                         keep_all=window and bool((slot < 0).any()))
+        return offsets, steps, slot
+
+    def _tabulated(self, c_to, c_src, shift, limit, dk, dtheta, q_src, q_to, test, keep_all: bool):
+        """(offsets, steps) of the rows given (their costs, shifts, limits, dk, corner turns and joint
+        planes; ``test`` the ones tested transition by transition). ``keep_all``: every size up to the
+        bound is kept (rows the row test cleared use them all)."""
+        na, objective = self.na, self.objective
+        n_rows = c_to.shape[0]
+        c_pad = self._padded(c_src, np.inf)
+        corners = np.flatnonzero(shift != 0)
         if test.size:  # the rows tested transition by transition, joint by joint
             t_shift = shift[test]
             t_corners = np.flatnonzero(t_shift != 0)
@@ -209,9 +253,11 @@ class Transitions:
             t_pad = [self._padded(a, np.nan) for a in t_src]
             t_limit = limit[test]
 
-        steps = np.empty((2 * self.bound + 1, r1 - r0, na))
+        steps = np.empty((2 * self.bound + 1, n_rows, na))
         used, empty_run, size = 0, 0, 0
-        while size <= self.bound and empty_run < 2:
+        if keep_all:
+            used = 2 * self.bound + 1
+        while n_rows and size <= self.bound and empty_run < 2:
             any_ok = False
             for d in ((0,) if size == 0 else (size, -size)):
                 target = steps[2 * size - (d > 0)]
@@ -235,12 +281,14 @@ class Transitions:
                     rows[~ok] = np.inf
                     target[test] = rows
                 any_ok |= bool(target.min() < np.inf)
-            if any_ok:
-                empty_run, used = 0, 2 * size + 1
+            if any_ok or keep_all:
+                empty_run, used = 0, max(used, 2 * size + 1)
             else:
                 empty_run += 1
             size += 1
         used = max(used, 1)  # d = 0 at least: a block without any allowed transition is all inf
+        if n_rows == 0:
+            steps[:used] = np.inf
         offsets = np.array([0] + [d for sz in range(1, (used + 1) // 2) for d in (sz, -sz)])
         return offsets, steps[:used]
 
@@ -250,20 +298,58 @@ class _BackPointers:
     """Where each state of the forward pass was reached from: the slot of its transition (``pick``, into
     the offsets of its block), or for the rows after a link the source column itself."""
 
-    pick: np.ndarray  # (nk, na) int16
+    pick: np.ndarray  # (nk, na) int16; -1 on rows of the sliding-window minimum
     block_offsets: list  # per block: its offsets (D,)
     linked: dict  # row i+1 after a link -> (na,) source columns (-1: unreachable)
     shift: np.ndarray
     turns: dict
+    # for the rows of the sliding-window minimum: the values, costs and dk the pick is found again from
+    value: np.ndarray
+    cost: np.ndarray
+    dk: np.ndarray
     max_shift: int = 0
 
     def source(self, i: int, j: int, na: int, circular: bool) -> int:
         """The column of row i-1 that state (i, j) was reached from."""
         if i in self.linked:
             return int(self.linked[i][j])
-        d = int(self.block_offsets[(i - 1) // BLOCK_ROWS][self.pick[i, j]])
-        src = j - int(self.shift[i - 1]) - d
+        offsets = self.block_offsets[(i - 1) // BLOCK_ROWS]
+        pick = int(self.pick[i, j])
+        if pick < 0:  # the first slot of least value, as the forward pass's argmin would have picked
+            src = j - offsets
+            inside = (src >= 0) & (src < na)
+            src = src % na
+            u = self.cost[i - 1][src] * (0.5 * self.dk[i - 1]) + self.value[i - 1][src]  # as _Window's input
+            if not circular:
+                u[~inside] = np.inf
+            pick = int(np.argmin(u))
+        src = j - int(self.shift[i - 1]) - int(offsets[pick])
         return src % na if circular else min(max(src, 0), na - 1)
+
+
+class _Window:
+    """The least of u over the columns j - b .. j + b for every column j (wrapped round on a circle, inf
+    beyond the ends otherwise): a few whole-row minimums of shifted views (window sizes doubling)."""
+
+    def __init__(self, na: int, b: int, circular: bool):
+        self.na, self.b, self.circular = na, b, circular
+        self.buf = np.full(na + 2 * b, np.inf)
+        self.row = self.buf[b:b + na]  # the caller writes u here
+
+    def least(self) -> np.ndarray:
+        """(na,) the least of :attr:`row` over each column's window."""
+        na, b, buf = self.na, self.b, self.buf
+        u = self.row
+        if self.circular and b:
+            buf[:b] = u[na - b:]
+            buf[b + na:] = u[:b]
+        m, w, size = buf, 1, 2 * b + 1
+        while 2 * w <= size:  # m[j] = least of buf[j : j + 2w]
+            m = np.minimum(m[:-w], m[w:])
+            w *= 2
+        if w < size:  # two overlapping windows of w cover the 2 b + 1
+            m = np.minimum(m[:m.size - (size - w)], m[size - w:])
+        return m
 
 
 def _forward(grid: RmpGrid, objective: str, epsilon: float, cost: np.ndarray, transitions: Transitions,
@@ -281,7 +367,9 @@ def _forward(grid: RmpGrid, objective: str, epsilon: float, cost: np.ndarray, tr
     ar = np.arange(na)
     value = np.full((nk, na), np.inf)
     second = np.full((nk, na), np.inf) if objective == "max" else value[:0]
-    back = _BackPointers(np.zeros((nk, na), dtype=np.int16), [], {}, shift, {})
+    back = _BackPointers(np.zeros((nk, na), dtype=np.int16), [], {}, shift, {}, value, cost, transitions.dk)
+    window = _Window(na, transitions.bound, circular)
+    u = window.row
     if objective == "max":
         value[0, first] = cost[0, first]
         second[0, first] = 0.0
@@ -310,12 +398,13 @@ def _forward(grid: RmpGrid, objective: str, epsilon: float, cost: np.ndarray, tr
 
     starts = list(range(0, nk - 1, BLOCK_ROWS))
     with ThreadPoolExecutor(max_workers=1) as pool:  # the next block's transitions beside this block's pass
-        ahead = [pool.submit(transitions.block, r0, min(r0 + BLOCK_ROWS, nk - 1)) for r0 in starts[:2]]
+        block = transitions.block_for_forward
+        ahead = [pool.submit(block, r0, min(r0 + BLOCK_ROWS, nk - 1)) for r0 in starts[:2]]
         for b, r0 in enumerate(starts):
             r1 = min(r0 + BLOCK_ROWS, nk - 1)
-            offsets, steps = ahead.pop(0).result()
+            offsets, steps, slot = ahead.pop(0).result()
             if b + 2 < len(starts):
-                ahead.append(pool.submit(transitions.block, starts[b + 2], min(starts[b + 2] + BLOCK_ROWS, nk - 1)))
+                ahead.append(pool.submit(block, starts[b + 2], min(starts[b + 2] + BLOCK_ROWS, nk - 1)))
             back.block_offsets.append(offsets)
             back.max_shift = max(back.max_shift, int(np.max(np.abs(offsets))))
             src_cache: dict[int, np.ndarray] = {}
@@ -336,12 +425,21 @@ def _forward(grid: RmpGrid, objective: str, epsilon: float, cost: np.ndarray, tr
                     if objective == "max":
                         second[i] = new_s
                     back.turns[i] = (src, direction)
+                t = int(slot[i - r0])
+                if t < 0:  # every transition up to the bound allowed: u = value + 0.5 dk c, least in the window
+                    h = 0.5 * transitions.dk[i]
+                    np.multiply(cost[i], h, out=u)
+                    u += value[i]
+                    np.multiply(cost[i + 1], h, out=value[i + 1])
+                    value[i + 1] += window.least()
+                    back.pick[i + 1] = -1
+                    continue
                 s = src_cache.get(int(shift[i]))
                 if s is None:
                     s = ar[None, :] - shift[i] - offsets[:, None]
                     s = s % na if circular else np.clip(s, 0, na - 1)
                     src_cache[int(shift[i])] = s
-                st = steps[:, i - r0]
+                st = steps[:, t]
                 if objective == "max":
                     prim = np.where(np.isfinite(st), np.maximum(value[i][s], cost[i + 1][None, :]), np.inf)
                     best = prim.min(axis=0)

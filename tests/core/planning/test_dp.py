@@ -193,3 +193,58 @@ def test_transitions_of_a_block_equal_a_test_of_every_transition(grid, tight, bo
         for d in [e for sz in (size, size + 1) if sz <= tr.bound for e in (sz, -sz)]:
             assert not _transitions_by_brute_force(grid, tr, rows, d)[0].any()
     assert checked > 0 and (refused > 0 or not tight)
+
+
+def _square_toolpath(square, segments=2):
+    """The example's square as a toolpath of ``segments`` cuts (a link between them), its grid at CAM
+    scale (4 mm rows, exact every 12 deg)."""
+    from dataclasses import replace
+
+    from stiffmill.core.path_product import PathProduct
+    from stiffmill.core.planning import evaluate_grid
+    from stiffmill.core.planning.rmp import RmpSpace, ValidityThresholds
+    from stiffmill.core.toolpath import CuttingSegment, Toolpath
+
+    e = square.task.product.edges
+    pts = np.array([e[0].start] + [x.end for x in e])
+    pieces, lift = [], np.array([0.0, 0.0, 0.0])
+    for m in range(segments):  # the same square again, 1 mm higher, after a link
+        p = pts + lift
+        d = np.broadcast_to([0.0, 0.0, -1.0], p.shape)
+        pieces.append(CuttingSegment(p, d, np.full(len(p), 0.005), np.arange(1, len(p) + 1) + 10 * m, f"op{m}"))
+        lift = lift + [0.0, 0.0, 0.001]
+    task = replace(square.task, product=PathProduct(Toolpath(tuple(pieces), "square.cl")))
+    return evaluate_grid(RmpSpace(task, 2, ValidityThresholds()), 4.0, 1.0, exact_dalpha_step_deg=12.0)
+
+
+@pytest.mark.parametrize("objective", ["mean", "contour", "depth"])
+def test_the_sliding_window_pass_finds_the_tabulated_passs_path(square, objective, monkeypatch, straight_space,
+                                                                 synthetic_grid):
+    """Mean-type objectives: rows the row test clears take the least of value + 0.5 dk c over a window
+    of columns instead of every transition tabulated; the same path and value, on a circle (the square as
+    a toolpath, with a link) and on a range (-90..90 deg, inf beyond its ends; turns capped at 3 columns
+    per row, as on a toolpath, so that the row test clears rows)."""
+    from stiffmill.core.planning import dp
+    from stiffmill.core.product import ProductModel
+
+    monkeypatch.setattr(ProductModel, "max_turn_deg_per_k", 3.0, raising=False)
+    space = straight_space(0.344, 400.0, (-90, 90))
+    k = space.task.product.k_grid(1.0)
+    a_deg = np.arange(-90.0, 90.5, 1.0)
+    rng = np.random.default_rng(3)
+    cost = 1.0 + ((a_deg[None, :] - 40 * np.sin(k / 60.0)[:, None]) / 30.0) ** 2 + 0.05 * rng.random((k.size, a_deg.size))
+    cost[150:160, 60:120] = np.nan  # invalid states the window must not pass through
+    ranged = synthetic_grid(space, 1.0, 1.0, cost)
+    calls = []
+    least = dp._Window.least
+    monkeypatch.setattr(dp._Window, "least", lambda self: calls.append(1) or least(self))
+    for g, obj in ((_square_toolpath(square), objective), (ranged, "mean")):
+        calls.clear()
+        window = plan_dp(g, obj)
+        assert len(calls) > 0.5 * g.k.size  # most rows go through the window
+        monkeypatch.setattr(dp.Transitions, "WINDOW", False)
+        tabulated = plan_dp(g, obj)
+        monkeypatch.setattr(dp.Transitions, "WINDOW", True)
+        np.testing.assert_array_equal(window.columns, tabulated.columns)
+        np.testing.assert_array_equal(window.rows, tabulated.rows)
+        assert window.value == pytest.approx(tabulated.value, rel=1e-12)
