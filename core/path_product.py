@@ -233,13 +233,16 @@ class PathProduct:
         with np.errstate(divide="ignore"):
             return np.where(self.link_spans[i], self.link_seconds[i] / LINK_K_MM, 1e-3 / self.span_feed_m_s[i])
 
-    #: planning rows every this many mm of cut unless told otherwise (the edge product: 1 per k)
-    default_k_step = 2.0
+    #: planning rows every this many mm of cut unless told otherwise (the edge product: 1 per k). The plan is
+    #: evaluated exactly at every point of the toolpath; rows 1 to 8 mm apart give plans of the same mean
+    #: deviation to 0.006 % on the real NX program (first 3,000 points and whole), 4 mm takes half the time
+    #: of 2 mm (benchmarks/bench_toolpath.py --k-steps)
+    default_k_step = 4.0
     #: the state cost is exact every 12 deg of delta-alpha, interpolated between (0.03 % of the cost at
     #: most from 6 deg on the seed's square; plans within 0.002 % of the exact grid's on the real NX program,
     #: benchmarks/bench_toolpath.py)
     default_exact_dalpha_step_deg = 12.0
-    #: the DP turns the spindle by at most 2 deg per mm within a cut (4 deg per 2 mm row): the joints
+    #: the DP turns the spindle by at most 2 deg per mm within a cut (8 deg per 4 mm row): the joints
     #: would allow tens of degrees per row at CAM feeds, which would cost memory and time for turns a
     #: stiff plan does not make; the links between cuts are free
     max_turn_deg_per_k = 2.0

@@ -560,14 +560,14 @@ def test_the_grid_bound_holds_for_a_toolpath_payload(single):
     from stiffmill.plugin.worker import grid_states
 
     task = load_project(GCODE.encode(), ENCODING_GCODE, toolpath_options=request_toolpath_options(PROCESS))
-    assert grid_states(task, None, 5) == 132 * 73 <= 29_273  # rows per segment every 2 mm of cut
+    assert grid_states(task, None, 5) == 67 * 73 <= 29_273  # rows per segment every 4 mm of cut
     doc, _ = single.client.request(GCODE.encode(), ENCODING_GCODE, {"dalpha_step_deg": 5, "process": PROCESS},
                                    timeout_s=60)
     assert doc["summary"]["max_deviation_mm"] > 0
-    with pytest.raises(ServiceError) as exc:  # the 1 deg grid: 132 x 361 states
-        single.client.request(GCODE.encode(), ENCODING_GCODE, {"process": PROCESS}, timeout_s=60)
+    with pytest.raises(ServiceError) as exc:  # rows every 2 mm on the 1 deg grid: 132 x 361 states
+        single.client.request(GCODE.encode(), ENCODING_GCODE, {"process": PROCESS, "k_step": 2}, timeout_s=60)
     assert exc.value.code == "BAD_REQUEST" and "k_step = 2, dalpha_step_deg = 1" in exc.value.message
-    assert (exc.value.details["states"], exc.value.details["max_states"]) == (grid_states(task, None, 1), 29_273)
+    assert (exc.value.details["states"], exc.value.details["max_states"]) == (grid_states(task, 2, 1), 29_273)
     assert exc.value.details["states"] == 132 * 361
 
 
