@@ -111,17 +111,21 @@ def costmap_npz(plan: Plan) -> bytes:
 
 def plan_files(plan: Plan, name: str = "stiffmill", timings: dict | None = None,
                warnings: list[str] | None = None, parallel: bool = False, post: str = "krl",
-               post_options=None) -> dict[str, str | bytes]:
+               post_options=None, standby=None) -> dict[str, str | bytes]:
     """All outputs of a plan by file name: plan.json (with ``timings`` added and the import's
     ``warnings``), joints.csv, the robot program of post-processor ``post`` with ``post_options``
     (:func:`~.post.post_program`; KRL: ``<name>.src``/``.dat``), costmap.npz and the pictures
     (cell.png and cell.html where the robot has collision shapes). ``parallel`` draws the pictures in a forked child
-    while the rest is written (:func:`~.background.beside`; the same files)."""
+    while the rest is written (:func:`~.background.beside`; the same files); ``standby`` (a
+    :class:`~.background.Standby` made ready by :func:`prepare_pictures`) draws them in that child."""
     from .background import beside
     from .post import post_program
 
     program = post_program(plan, name, post, post_options)  # first: a bad option fails before any drawing
-    pictures = beside(lambda: _pictures(plan)) if parallel else (lambda: _pictures(plan))
+    if standby is not None:
+        pictures = standby.run(_pictures, _for_pictures(plan))
+    else:
+        pictures = beside(lambda: _pictures(plan)) if parallel else (lambda: _pictures(plan))
     try:
         files: dict[str, str | bytes] = {
             "plan.json": plan_json_text(plan, timings, warnings=warnings), "joints.csv": joints_csv(plan),
@@ -131,6 +135,23 @@ def plan_files(plan: Plan, name: str = "stiffmill", timings: dict | None = None,
         raise
     files.update(pictures())
     return files
+
+
+def prepare_pictures() -> None:
+    """The imports of the pictures (matplotlib's take 0.7 s): what a :class:`~.background.Standby` child
+    runs while the caller reads and plans."""
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
+
+    from . import cell_html, cell_plot, plots  # noqa: F401
+
+
+def _for_pictures(plan: Plan) -> Plan:
+    """The plan without its grid's joint values (the pictures do not draw them; most of what a
+    :class:`~.background.Standby` child would be sent)."""
+    from dataclasses import replace
+
+    return replace(plan, grid=replace(plan.grid, q=plan.grid.q[:0]))
 
 
 def _pictures(plan: Plan) -> dict[str, str | bytes]:

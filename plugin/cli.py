@@ -105,7 +105,8 @@ def cmd_state(args) -> int:
 def cmd_plan(args) -> int:
     import time
 
-    from stiffmill.adapters.outputs import plan_files, program_name, write_outputs
+    from stiffmill.adapters.background import Standby
+    from stiffmill.adapters.outputs import plan_files, prepare_pictures, program_name, write_outputs
     from stiffmill.core.planning.plan import PlanOptions, plan_task
     from stiffmill.core.planning.rmp import ValidityThresholds
 
@@ -118,20 +119,26 @@ def cmd_plan(args) -> int:
                   f"  ({time.perf_counter() - started:.2f} s)", file=sys.stderr, flush=True)
 
     post_options = _post_options(args)  # before planning: a bad option fails at once
-    t0 = time.perf_counter()
-    tf = _load(args.task, args.compliance_units, args)
-    t_import = time.perf_counter() - t0
-    progress("import", 1.0)
-    cfg = tf.configuration if args.configuration is None else args.configuration
-    opts = PlanOptions(planner=args.planner, objective=args.objective, seed=args.seed, time_limit_s=args.time_limit,
-                       k_step=args.k_step, dalpha_step_deg=args.dalpha_step_deg,
-                       exact_dalpha_step_deg=args.exact_dalpha_step_deg,
-                       thresholds=ValidityThresholds(clearance_mm=args.clearance_mm, collisions=not args.no_collisions),
-                       compensate=args.compensate)
-    plan = plan_task(tf.task, cfg, opts, progress)
-    t1 = time.perf_counter()
-    files = plan_files(plan, program_name(args.task), {"import": round(t_import, 6)}, tf.warnings, parallel=True,
-                       post=args.post, post_options=post_options)
+    # the pictures' child imports matplotlib on the other core while this one reads and plans
+    standby = Standby(prepare_pictures)
+    try:
+        t0 = time.perf_counter()
+        tf = _load(args.task, args.compliance_units, args)
+        t_import = time.perf_counter() - t0
+        progress("import", 1.0)
+        cfg = tf.configuration if args.configuration is None else args.configuration
+        opts = PlanOptions(planner=args.planner, objective=args.objective, seed=args.seed,
+                           time_limit_s=args.time_limit, k_step=args.k_step, dalpha_step_deg=args.dalpha_step_deg,
+                           exact_dalpha_step_deg=args.exact_dalpha_step_deg,
+                           thresholds=ValidityThresholds(clearance_mm=args.clearance_mm,
+                                                         collisions=not args.no_collisions),
+                           compensate=args.compensate)
+        plan = plan_task(tf.task, cfg, opts, progress)
+        t1 = time.perf_counter()
+        files = plan_files(plan, program_name(args.task), {"import": round(t_import, 6)}, tf.warnings,
+                           post=args.post, post_options=post_options, standby=standby)
+    finally:
+        standby.close()
     written = write_outputs(files, args.out)
     progress("output", 1.0)
     print(format_plan_summary(plan))

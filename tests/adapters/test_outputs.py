@@ -125,6 +125,76 @@ def test_beside_returns_the_childs_result_and_raises_its_error():
     assert beside(dies)() == "done in the caller"
 
 
+def test_pictures_drawn_by_a_standby_child_are_the_same_files(plan):
+    """plan_files(standby=...) sends the pictures to a child made ready beforehand: the same bytes."""
+    from stiffmill.adapters.background import Standby
+    from stiffmill.adapters.outputs import prepare_pictures
+
+    standby = Standby(prepare_pictures)
+    try:
+        assert plan_files(plan, "square", standby=standby) == plan_files(plan, "square")
+    finally:
+        standby.close()
+
+
+def _getpid(*_):
+    import os
+
+    return os.getpid()
+
+
+def _fails(message):
+    raise ValueError(message)
+
+
+def _exits_in_child(parent):
+    import os
+
+    if os.getpid() != parent:
+        os._exit(3)
+    return "done in the caller"
+
+
+def test_standby_runs_its_job_in_the_child_and_falls_back_in_the_caller():
+    import os
+
+    from stiffmill.adapters.background import Standby
+
+    linux = sys.platform.startswith("linux")
+    parent = os.getpid()
+    ready = Standby(lambda: None)
+    assert (ready.run(_getpid)() != parent) == linux  # forked on Linux only
+    with pytest.raises(ValueError, match="the picture's data is wrong"):
+        Standby(lambda: None).run(_fails, "the picture's data is wrong")()
+    assert Standby(lambda: None).run(_exits_in_child, parent)() == "done in the caller"
+    assert Standby(lambda: 1 / 0).run(_getpid)() != parent or not linux  # a failed prepare: the job still runs
+    assert Standby(lambda: None).run(lambda: "not picklable")() == "not picklable"  # a lambda: in the caller
+
+
+def test_standby_without_a_job_is_ended_and_reaped():
+    import os
+    import time
+
+    from stiffmill.adapters.background import Standby
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the standby child is forked on Linux only")
+    standby = Standby(lambda: time.sleep(30))
+    pid = standby.pid
+    t0 = time.monotonic()
+    standby.close()
+    assert time.monotonic() - t0 < 5
+    with pytest.raises(ChildProcessError):
+        os.waitpid(pid, os.WNOHANG)  # reaped: not even a zombie left
+    standby.close()  # twice: nothing
+    result = Standby(lambda: None).run(time.sleep, 30)  # a job the caller no longer wants
+    t0 = time.monotonic()
+    result.abandon()
+    assert time.monotonic() - t0 < 5
+    with pytest.raises(ChildProcessError):
+        os.waitpid(result.pid, os.WNOHANG)
+
+
 def _zip(members: dict) -> bytes:
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w") as z:
