@@ -70,6 +70,7 @@ def _per_pixel(ax, x: np.ndarray, y: np.ndarray, c: np.ndarray):
 
 def cell_png(plan: Plan) -> bytes | None:
     """The picture of the plan's cell, or None where the robot has no collision shapes."""
+    from matplotlib import rcParams
     from matplotlib.collections import PolyCollection
     from matplotlib.patches import Polygon
 
@@ -87,6 +88,10 @@ def cell_png(plan: Plan) -> bytes | None:
     dev_mm = m_to_mm(np.linalg.norm(path.deviation_m, axis=-1))
     seen = dev_mm[np.isfinite(dev_mm)]
     scale = dict(vmin=float(seen.min()), vmax=float(seen.max())) if seen.size else {}
+    # a point as scatter's s=4 draws it (a disc 2 pt across under an edge of patch.linewidth in its colour)
+    # as the filled disc of that outer size alone: the same pixels but for a few levels of antialiasing,
+    # in half the time (stroking thousands of small circles was most of the picture's drawing)
+    dot = (np.sqrt(4.0) + float(rcParams["patch.linewidth"])) ** 2
     picks = [(name, int(reach[int(round(f * (reach.size - 1)))]), colour) for name, f, colour in POSES] if reach.size else []
     ends = part_ends(task, model, path.q[[i for _, i, _ in picks]]) if picks else []
     for ax, (u, v), title in views:
@@ -101,7 +106,7 @@ def cell_png(plan: Plan) -> bytes | None:
                  for m, (_, c) in enumerate(model.parts)], closed=True, facecolors="none", edgecolors=colour,
                 linewidths=0.8, label=f"robot at the {name} (k {path.k[i]:g})"))
         x, y, c = _per_pixel(ax, tcp_mm[:, u], tcp_mm[:, v], dev_mm)
-        sc = ax.scatter(x, y, c=c, s=4, cmap="viridis", zorder=3, **scale)  # the colours of every point
+        sc = ax.scatter(x, y, c=c, s=dot, linewidths=0, cmap="viridis", zorder=3, **scale)  # the colours of every point
         ax.set_aspect("equal")
         ax.autoscale_view()
         ax.set_title(title, fontsize=10)

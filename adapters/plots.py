@@ -3,7 +3,10 @@ and the TCP deviations along the path (seed Figure 14). PNG bytes, drawn from th
 :class:`~stiffmill.core.planning.plan.Plan` with matplotlib's object API (no pyplot state, Agg canvas)."""
 from __future__ import annotations
 
-import io
+import functools
+import math
+import struct
+import zlib
 
 import numpy as np
 
@@ -16,23 +19,143 @@ from .units import m_to_mm, rad_to_deg
 
 __all__ = ["costmap_png", "deviation_png"]
 
-# fast zlib level: the pictures are a few hundred kB either way, level 6 costs ~0.15 s per picture here
-_PNG = {"format": "png", "pil_kwargs": {"compress_level": 1}}
-
 
 def _figure(width_in: float, height_in: float):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(width_in, height_in), dpi=110)
-    FigureCanvasAgg(fig)
+    _canvas_class()(fig)
     return fig
 
 
+def text_at_once() -> bool:
+    """Whether the pictures draw their texts a string at a time (:func:`_renderer_class`): on the
+    matplotlib release that renderer's shortcuts were checked against (3.11; it reaches into
+    RendererAgg's own font handling), else matplotlib's own way."""
+    import matplotlib
+
+    return tuple(int(x) for x in matplotlib.__version__.split(".")[:2]) == (3, 11)
+
+
+@functools.cache
+def _canvas_class():
+    """FigureCanvasAgg drawing on a :func:`_renderer_class` renderer (:func:`text_at_once`), else
+    FigureCanvasAgg itself."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    if not text_at_once():
+        return FigureCanvasAgg
+
+    class Canvas(FigureCanvasAgg):
+        def get_renderer(self):  # FigureCanvasAgg's, with the renderer below
+            w, h = self.get_width_height(physical=True)
+            key = w, h, self.figure.dpi
+            if self._lastKey != key:
+                self.renderer = _renderer_class()(w, h, self.figure.dpi)
+                self._lastKey = key
+            return self.renderer
+
+    return Canvas
+
+
+@functools.cache
+def _renderer_class():
+    """RendererAgg drawing each string as one bitmap, laid out once, as matplotlib did up to 3.10.
+
+    matplotlib 3.11 draws text glyph by glyph from Python (a transform, a FreeType render and a blit
+    each: three to ten times its own string-at-once ``set_text`` + ``draw_glyphs_to_bitmap``) after laying
+    the string out again, and reads the font's tables at every layout of a text. Here the bitmap made
+    when a string is measured is kept (per renderer, that is per picture) and drawn at the whole pixel
+    nearest its place, as up to 3.10 (3.11 places a string to the 1/64 pixel: the same glyphs, up to half
+    a pixel apart); the table figures are read once per font and size. Mathtext, TeX, aliased text and
+    text with font features or a language take matplotlib's own way."""
+    from matplotlib.backends.backend_agg import RendererAgg, get_hinting_flag
+    from matplotlib.font_manager import fontManager, get_font
+
+    class Renderer(RendererAgg):
+        def __init__(self, width, height, dpi):
+            super().__init__(width, height, dpi)
+            self._strings: dict = {}
+
+        def _string(self, s, prop):
+            """(width, height, descent) in pixels, the string's bitmap and its offset (26.6)."""
+            key = (s, hash(prop), get_hinting_flag())
+            got = self._strings.get(key)
+            if got is None:
+                font = self._prepare_font(prop)
+                font.set_text(s, 0.0, flags=get_hinting_flag())
+                w, h = font.get_width_height()
+                d = font.get_descent()
+                font.draw_glyphs_to_bitmap(antialiased=True)
+                got = self._strings[key] = (w / 64.0, h / 64.0, d / 64.0, np.array(font.get_image()),
+                                            font.get_bitmap_offset())
+            return got
+
+        def get_text_width_height_descent(self, s, prop, ismath):
+            if ismath:
+                return super().get_text_width_height_descent(s, prop, ismath)
+            return self._string(s, prop)[:3]  # RendererAgg's figures, from the same set_text
+
+        def draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
+            if ismath or not gc.get_antialiased() or mtext is not None and (
+                    getattr(mtext, "get_fontfeatures", lambda: None)() or getattr(mtext, "get_language", lambda: None)()):
+                return super().draw_text(gc, x, y, s, prop, angle, ismath=ismath, mtext=mtext)
+            _, _, d, image, (xo, yo) = self._string(s, prop)
+            # matplotlib 3.10's placement: the bitmap's left at the whole pixel nearest the ink's, its
+            # bottom a pixel below the descent, both along the text
+            xo, yo, d = xo / 64.0, yo / 64.0, d + 1
+            cos, sin = math.cos(math.radians(angle)), math.sin(math.radians(angle))
+            self._renderer.draw_text_image(image, round(x + xo * cos - yo * sin + d * sin),
+                                           round(y - xo * sin - yo * cos + d * cos), angle, gc)
+
+        def _get_font_height_metrics(self, prop):
+            """(least ascent, least descent, line gap) in pixels: what matplotlib 3.11's
+            ``Text._get_layout`` reads from the font's OS/2 or hhea table when the renderer has not."""
+            key = ("height metrics", hash(prop), self.dpi)
+            got = self._strings.get(key)
+            if got is None:
+                font = get_font(fontManager._find_fonts_by_props(prop))
+                got = (None, None, None)  # no table: Text measures "lp"
+                for table, gap, ascent, descent in (("OS/2", "sTypoLineGap", "sTypoAscender", "sTypoDescender"),
+                                                    ("hhea", "lineGap", "ascent", "descent")):
+                    values = font.get_sfnt_table(table)
+                    if values is not None:
+                        scale = 1 / font.get_sfnt_table("head")["unitsPerEm"] * prop.get_size_in_points() * self.dpi / 72
+                        got = (values[ascent] * scale, -values[descent] * scale, values[gap] * scale)
+                        break
+                self._strings[key] = got
+            return got
+
+    return Renderer
+
+
+def _chunk(tag: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data))
+
+
 def _png(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, **_PNG)
-    return buf.getvalue()
+    """The figure as PNG, as ``savefig`` writes it (RGBA, the resolution and matplotlib's Software entry):
+    drawn on its canvas, each row after the first as its difference from the row above (PNG's "up"
+    filter, exact and vectorised), deflated at zlib's fast level 1. Pillow's row by row filter choice
+    took as long again as the deflate, for a larger file."""
+    import matplotlib
+
+    fig.canvas.draw()
+    rgba = np.asarray(fig.canvas.buffer_rgba())
+    h, w = rgba.shape[:2]
+    rows = rgba.reshape(h, 4 * w)
+    filtered = np.empty((h, 1 + 4 * w), dtype=np.uint8)  # each row: its filter type, then its bytes
+    filtered[:, 0] = 2  # up
+    filtered[0, 1:] = rows[0]
+    np.subtract(rows[1:], rows[:-1], out=filtered[1:, 1:])  # modulo 256, as PNG's filter
+    ppm = int(fig.dpi / 0.0254 + 0.5)
+    software = f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/".encode("latin-1")
+    return b"".join((b"\x89PNG\r\n\x1a\n",
+                     _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0)),  # 8-bit RGBA
+                     _chunk(b"tEXt", b"Software\0" + software),
+                     _chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1)),  # pixels per metre
+                     _chunk(b"IDAT", zlib.compress(filtered, 1)),
+                     _chunk(b"IEND", b"")))
 
 
 def _thin(x, y, columns: int):
@@ -96,6 +219,24 @@ def _pixels(cost: np.ndarray, ax) -> np.ndarray:
     return cost[((2 * np.arange(width) + 1) * n - 1) // (2 * width)]
 
 
+def _state_costs(ax, cost: np.ndarray, extent, cmap, lo: float, hi: float):
+    """``imshow`` of the costs (their rows the delta-alpha, nan and infinities "bad") in ``cmap`` from
+    ``lo`` to ``hi``; returns what the colour bar reads. The colours are looked up here and the image
+    handed over as RGBA bytes: the same pixels as imshow's own scaling, resampling and look-up of the
+    floats, which costs several times as much."""
+    if not np.isfinite(lo):  # no valid state: imshow's own scaling of nothing
+        return ax.imshow(np.ma.masked_invalid(cost), origin="lower", aspect="auto", cmap=cmap, extent=extent,
+                         interpolation="nearest")
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+
+    scale = ScalarMappable(norm=Normalize(vmin=float(lo), vmax=float(hi)), cmap=cmap)
+    if np.isinf(cost).any():  # nan is "bad" as a masked cost is; an infinity would be the end colour
+        cost = np.where(np.isinf(cost), np.nan, cost)
+    ax.imshow(scale.to_rgba(cost, bytes=True), origin="lower", aspect="auto", extent=extent, interpolation="nearest")
+    return scale
+
+
 def _k_label(plan: Plan) -> str:
     return "k (product DoF)" if isinstance(plan.task.product, ProductModel) else "k: path length along the cut (mm)"
 
@@ -117,11 +258,9 @@ def costmap_png(plan: Plan) -> bytes:
     cax = fig.add_axes((0.85, 0.11, 0.02, 0.8))
     cmap = colormaps["viridis"].with_extremes(bad="0.75")
     lo, hi = np.fmin.reduce(g.cost_mm, axis=None), np.fmax.reduce(g.cost_mm, axis=None)  # nan only if all are
-    im = ax.imshow(np.ma.masked_invalid(_pixels(g.cost_mm, ax).T), origin="lower", aspect="auto", cmap=cmap,
-                   extent=(g.k[0], g.k[-1], a_deg[0], a_deg[-1]), interpolation="nearest",
-                   **(dict(vmin=float(lo), vmax=float(hi)) if np.isfinite(lo) else {}))  # the whole grid's colours
+    im = _state_costs(ax, _pixels(g.cost_mm, ax).T, (g.k[0], g.k[-1], a_deg[0], a_deg[-1]), cmap, lo, hi)
     fig.colorbar(im, cax=cax, label="state cost |dx| (mm)")
-    collided = _pixels((g.validity == Validity.COLLISION).astype(float), ax)
+    collided = (_pixels(g.validity, ax) == Validity.COLLISION).astype(float)
     if collided.any():  # collisions in their own colour over the grey of the invalid states
         over = np.zeros(collided.T.shape + (4,))
         over[collided.T > 0] = (0.85, 0.2, 0.6, 1.0)
