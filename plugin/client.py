@@ -32,11 +32,20 @@ class PlannerClient:
         self._workers: dict[str, int] = {}
         self._lock = threading.Lock()
         self._seen = threading.Event()
+        self._last_token = time.monotonic()
         self._sub = self.session.liveliness().declare_subscriber(f"{self.keys['worker']}/*", self._on_token, history=True)
-        self._seen.wait(discovery_s)
+        deadline = time.monotonic() + discovery_s
+        if self._seen.wait(discovery_s):
+            # the tokens of the other workers arrive one by one: until none came for a moment
+            while time.monotonic() < deadline and time.monotonic() - self._last_token < self.SETTLE_S:
+                time.sleep(self.SETTLE_S / 4)
+
+    #: after the first worker's token, the time without another that ends the discovery
+    SETTLE_S = 0.15
 
     def _on_token(self, sample):
         wid = str(sample.key_expr).rsplit("/", 1)[-1]
+        self._last_token = time.monotonic()
         with self._lock:
             if str(sample.kind).endswith("PUT"):
                 self._workers.setdefault(wid, 0)

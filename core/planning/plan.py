@@ -16,6 +16,7 @@ Where the plan is no better than the best constant heading, :attr:`Plan.gain_not
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -389,11 +390,17 @@ def plan_task(task: MillingTask, configuration: int | None = None, options: Plan
 
     t2 = time.perf_counter()
     k, dalpha = on_samples(space, k, dalpha)  # a toolpath's plan at every point of the toolpath
-    path = evaluate_path(space, k, dalpha, options.epsilon)
-    if options.planner == "dp":
-        path = _around_motion_collisions(grid, path, options)
-    k0, dalpha0 = baseline_samples(space, prod.samples(grid.k))
-    baseline = evaluate_path(space, k0, dalpha0, options.epsilon)
+
+    def evaluate_baseline() -> EvaluatedPath:
+        k0, dalpha0 = baseline_samples(space, prod.samples(grid.k))
+        return evaluate_path(space, k0, dalpha0, options.epsilon)
+
+    with ThreadPoolExecutor(max_workers=1) as pool:  # the baseline beside the plan: half their time is numpy's
+        baseline_job = pool.submit(evaluate_baseline)
+        path = evaluate_path(space, k, dalpha, options.epsilon)
+        if options.planner == "dp":
+            path = _around_motion_collisions(grid, path, options)
+        baseline = baseline_job.result()
     headings: dict = {}
     if isinstance(prod, ProductModel):
         constant = best_constant_heading(grid, options.objective)
