@@ -151,7 +151,7 @@ def _for_pictures(plan: Plan) -> Plan:
     :class:`~.background.Standby` child would be sent)."""
     from dataclasses import replace
 
-    return replace(plan, grid=replace(plan.grid, q=plan.grid.q[:0]))
+    return replace(plan, grid=replace(plan.grid, q=plan.grid.q[:0], q_exact=None))
 
 
 def _pictures(plan: Plan) -> dict[str, str | bytes]:

@@ -24,7 +24,7 @@ value as the table's argmin would (the NX program's DP 1.7x faster).
 from __future__ import annotations
 
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -121,6 +121,9 @@ class Transitions:
     row plus ``bound`` times its largest change between neighbouring columns is within the joint's limit,
     every transition of the row is (the triangle inequality, with a margin for the rounding). Only the
     other rows -- near singularities, at corners, next to unreachable states -- are tested one by one.
+    On a grid evaluated exactly every few columns (:attr:`RmpGrid.q_exact`) the row test reads the
+    exact columns only (:meth:`_rows_to_test_exact`), and with the sliding window the blocks are then
+    cheap enough to make in the forward pass's thread.
     """
 
     # rounding margin of the row test above (rad): float32 differences of values up to ~2 pi
@@ -135,10 +138,12 @@ class Transitions:
         self.objective, self.epsilon = objective, epsilon
         # a mean-type step 0.5 dk (c_from + c_to) splits into a term of each state: a sliding-window minimum
         self.window = self.WINDOW and objective in MEAN_OBJECTIVES
+        self.light = self.window and grid.q_exact is not None  # blocks cheap enough to make in the pass
         self.circular = grid.circular
         self.na = na = _columns(grid)
         self.cost = np.where(grid.valid, grid.state_cost_of(objective), np.inf)[:, :na]
         self.q = grid.q
+        self.q_exact, self.exact_every = grid.q_exact, grid.exact_every
         self.shift = transition_shifts(grid)
         self.dk = dk = np.diff(grid.k)
         dt = dk * space.seconds_per_k(grid.k[1:])
@@ -185,6 +190,32 @@ class Transitions:
                         out[r, max(e, 0):na + min(e, 0)] = a[r, max(-e, 0):na - max(e, 0)]
         return out
 
+    def _rows_to_test_exact(self, r0: int, r1: int, limit: np.ndarray, shift: np.ndarray) -> np.ndarray:
+        """:meth:`_rows_to_test` of rows r0 .. r1-1 from the grid's exact columns, of which the columns
+        between are the linear interpolation: a joint's change between neighbouring columns is its change
+        over an exact interval / ``every``, and its change from row to row, linear along an interval, is
+        at most the larger of its values at the interval's ends (the far one continued from the near one,
+        so that a joint turning whole turns keeps the short way; wrapping only shortens it). Sound up to
+        the float32 rounding of the columns between (0.5 urad a value), in the margin."""
+        assert self.q_exact is not None
+        qe = self.q_exact[r0:r1 + 1]  # (rows + 1, n_exact, 6)
+        src, to = qe[:-1], qe[1:]
+        turn = TURNABLE_JOINTS
+
+        def short(d):
+            d[..., turn] -= (2 * np.pi) * np.rint(d[..., turn] / (2 * np.pi))
+            return d
+
+        at_columns = short(to - src)  # (rows, n_exact, 6)
+        step_src = short(np.diff(src, axis=1))  # (rows, n_exact - 1, 6) over each exact interval
+        far = at_columns[:, :-1] + (short(np.diff(to, axis=1)) - step_src)
+        with np.errstate(invalid="ignore"):
+            along = np.maximum(np.max(np.abs(at_columns), axis=1), np.max(np.abs(far), axis=1))  # (rows, 6)
+            across = np.max(np.abs(step_src), axis=1) / self.exact_every
+            margin = self.ROW_TEST_MARGIN_RAD + self.bound * 1e-6  # the columns between rounded to float32
+            ok = along + self.bound * across <= limit - margin
+        return np.flatnonzero(~ok.all(axis=1) | (shift != 0))
+
     def _rows_to_test(self, q_src: np.ndarray, q_to: np.ndarray, limit: np.ndarray, shift: np.ndarray) -> np.ndarray:
         """Indices of the block's rows whose joint motions the row test (class docstring) cannot clear.
         ``q_src``, ``q_to``: (6, rows, na) joint planes of the rows and of their next rows."""
@@ -217,8 +248,12 @@ class Transitions:
     def _block(self, r0: int, r1: int, window: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         na = self.na
         shift, limit = self.shift[r0:r1], self.limit[r0:r1]
-        planes = np.ascontiguousarray(self.q[r0:r1 + 1, :na].transpose(2, 0, 1), dtype=np.float32)  # (6, rows + 1, na)
-        test = self._rows_to_test(planes[:, :-1], planes[:, 1:], limit, shift)
+        if window and self.q_exact is not None:  # the row test from the exact columns, planes of the rest only
+            test = self._rows_to_test_exact(r0, r1, limit, shift)
+            planes = None
+        else:
+            planes = np.ascontiguousarray(self.q[r0:r1 + 1, :na].transpose(2, 0, 1), dtype=np.float32)  # (6, rows + 1, na)
+            test = self._rows_to_test(planes[:, :-1], planes[:, 1:], limit, shift)
         slot = np.arange(r1 - r0)
         if window:  # only the tested rows (and any without feed) are tabulated
             test = np.union1d(test, np.flatnonzero(self.dk[r0:r1] == 0))
@@ -227,9 +262,14 @@ class Transitions:
             sel = r0 + test
             c_to, c_src = self.cost[sel + 1], self.cost[sel]
             shift, limit, dk, dtheta = shift[test], limit[test], self.dk[sel], self.dtheta_deg[sel]
-            q_src, q_to = planes[:, test], planes[:, test + 1]
+            if planes is None:
+                q_src, q_to = (np.ascontiguousarray(self.q[rows, :na].transpose(2, 0, 1), dtype=np.float32)
+                               for rows in (sel, sel + 1))
+            else:
+                q_src, q_to = planes[:, test], planes[:, test + 1]
             test = np.arange(test.size)
         else:
+            assert planes is not None  # made above: the exact row test is for the window only
             c_to, c_src = self.cost[r0 + 1:r1 + 1], self.cost[r0:r1]
             dk, dtheta = self.dk[r0:r1], self.dtheta_deg[r0:r1]
             q_src, q_to = planes[:, :-1], planes[:, 1:]
@@ -316,15 +356,34 @@ class _BackPointers:
         offsets = self.block_offsets[(i - 1) // BLOCK_ROWS]
         pick = int(self.pick[i, j])
         if pick < 0:  # the first slot of least value, as the forward pass's argmin would have picked
-            src = j - offsets
-            inside = (src >= 0) & (src < na)
-            src = src % na
-            u = self.cost[i - 1][src] * (0.5 * self.dk[i - 1]) + self.value[i - 1][src]  # as _Window's input
-            if not circular:
-                u[~inside] = np.inf
-            pick = int(np.argmin(u))
+            h, cost, value = 0.5 * float(self.dk[i - 1]), self.cost[i - 1], self.value[i - 1]
+            best, pick = np.inf, 0
+            for slot, d in enumerate(offsets.tolist()):  # a few scalars: plain Python beats numpy's calls
+                c = j - d
+                if not 0 <= c < na:
+                    if not circular:
+                        continue
+                    c %= na
+                u = float(cost[c]) * h + float(value[c])  # as _Window's input: the same rounding
+                if u < best:
+                    best, pick = u, slot
         src = j - int(self.shift[i - 1]) - int(offsets[pick])
         return src % na if circular else min(max(src, 0), na - 1)
+
+
+class _Here:
+    """A pool of no threads: ``submit`` runs the work at once (for :func:`_forward`)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def submit(self, fn, *args):
+        done: Future = Future()
+        done.set_result(fn(*args))
+        return done
 
 
 class _Window:
@@ -397,7 +456,10 @@ def _forward(grid: RmpGrid, objective: str, epsilon: float, cost: np.ndarray, tr
                                ": the joint speeds needed exceed the robot's limits there"), invalid_k_ranges(grid))
 
     starts = list(range(0, nk - 1, BLOCK_ROWS))
-    with ThreadPoolExecutor(max_workers=1) as pool:  # the next block's transitions beside this block's pass
+    # the next block's transitions beside this block's pass; where they are cheap (the window's rows and
+    # the row test from the exact columns), here: the forward pass's small operations hold the GIL, and a
+    # thread beside it would wait for it
+    with ThreadPoolExecutor(max_workers=1) if not transitions.light else _Here() as pool:
         block = transitions.block_for_forward
         ahead = [pool.submit(block, r0, min(r0 + BLOCK_ROWS, nk - 1)) for r0 in starts[:2]]
         for b, r0 in enumerate(starts):

@@ -45,6 +45,10 @@ class RmpGrid:
     # on a grid evaluated exactly only on some columns: the deviation in the product frame refined onto
     # every column when first asked for (:meth:`deviation_product`) -- most objectives never need it
     refine_deviation_product: Callable[[], np.ndarray] | None = field(default=None, repr=False, compare=False)
+    # and the joint values of the exact columns (nk, n_exact, 6), every ``exact_every``-th column of q: the
+    # DP's row test reads them (q between them is their linear interpolation)
+    q_exact: np.ndarray | None = field(default=None, repr=False, compare=False)
+    exact_every: int = 1
 
     def deviation_product(self) -> np.ndarray | None:
         """(nk, na, 3) dx in the product frame (feed, contour, depth) in mm, nan where invalid; None if not
@@ -132,11 +136,14 @@ def evaluate_grid(space: RmpSpace, k_step: float = 1.0, dalpha_step_deg: float =
         process = np.where(ok, np.linalg.norm(s.parts.process_m, axis=-1).reshape(shape) * 1e3, np.nan)
     refine_later = None
     dev_fine: np.ndarray | None = dev_product
+    q_exact = None
     if every > 1:
         circular = abs(hi - lo - 2 * np.pi) < 1e-9
+        q_exact = q
         cost, q, validity, process, cubic = _refine(every, circular, cost, q, validity, process)
         refine_later, dev_fine = partial(cubic, dev_product), None  # most objectives never need it
-    return RmpGrid(space, k, a, cost, q, validity, time.perf_counter() - t0, dev_fine, process, refine_later)
+    return RmpGrid(space, k, a, cost, q, validity, time.perf_counter() - t0, dev_fine, process, refine_later,
+                   q_exact, every)
 
 
 def _neighbours(v: np.ndarray, circular: bool):

@@ -248,3 +248,41 @@ def test_the_sliding_window_pass_finds_the_tabulated_passs_path(square, objectiv
         np.testing.assert_array_equal(window.columns, tabulated.columns)
         np.testing.assert_array_equal(window.rows, tabulated.rows)
         assert window.value == pytest.approx(tabulated.value, rel=1e-12)
+
+
+@pytest.mark.parametrize("edge", [False, True])
+def test_the_row_test_from_the_exact_columns_clears_only_rows_whose_every_transition_is_allowed(square, edge):
+    """The row test read from the grid's exact columns (every 12 deg; the joints between them are their
+    linear interpolation): it leaves at least the rows the test on every column leaves, and on each row it
+    clears, every transition up to the bound passes the one-by-one joint test. ``edge``: no column change
+    (bound 0) and each row's limits just below (every other row) or just above its largest joint change
+    on any column, so that the test must tell them apart."""
+    from stiffmill.core.planning.dp import BLOCK_ROWS, Transitions
+    from stiffmill.core.planning.rmp import joint_difference
+
+    g = _square_toolpath(square)
+    assert g.q_exact is not None and g.exact_every == 12
+    tr = Transitions(g, "mean", 1e-4)
+    if edge:
+        tr.bound = tr.w = 0
+        q = np.asarray(g.q[:, :tr.na], dtype=np.float32)
+        largest = np.nanmax(np.abs(joint_difference(q[:-1], q[1:])), axis=1)  # (nk - 1, 6)
+        below = (np.arange(largest.shape[0]) % 2 == 0)[:, None]
+        tr.limit = np.where(below, 0.999 * largest, largest + 2e-5).astype(np.float32)
+    cleared = left = 0
+    for r0 in range(0, g.k.size - 1, BLOCK_ROWS):
+        r1 = min(r0 + BLOCK_ROWS, g.k.size - 1)
+        shift, limit = tr.shift[r0:r1], tr.limit[r0:r1]
+        planes = np.ascontiguousarray(tr.q[r0:r1 + 1, :tr.na].transpose(2, 0, 1), dtype=np.float32)
+        every_column = set(tr._rows_to_test(planes[:, :-1], planes[:, 1:], limit, shift).tolist())
+        exact = set(tr._rows_to_test_exact(r0, r1, limit, shift).tolist())
+        assert every_column <= exact
+        rows = np.array([r0 + r for r in range(r1 - r0) if r not in exact and not tr.link[r0 + r]])
+        left += len(exact)
+        if rows.size:
+            cleared += rows.size
+            for d in range(-tr.bound, tr.bound + 1):
+                allowed, _ = _transitions_by_brute_force(g, tr, rows, d)
+                both = np.isfinite(tr.cost[rows][:, (np.arange(tr.na) - d) % tr.na]) & np.isfinite(tr.cost[rows + 1])
+                assert allowed[both].all(), d
+    assert cleared > 0.3 * g.k.size and (left > 0.4 * g.k.size if edge else left < 0.1 * g.k.size)
