@@ -194,6 +194,8 @@ def _linear_angles(v: np.ndarray, every: int, out: np.ndarray) -> None:
 def _by_rows(fill, v: np.ndarray, out: np.ndarray, workers: int = 2) -> np.ndarray:
     """``fill(v[rows], out[rows])`` over bands of rows in ``workers`` threads (numpy releases the GIL on
     whole-array arithmetic); returns ``out``."""
+    if out.size < 1_000_000:  # a small grid (the configuration's screening): threads cost more than they give
+        workers = 1
     bands = np.array_split(np.arange(v.shape[0]), max(1, min(workers, v.shape[0])))
     spans = [(int(b[0]), int(b[-1]) + 1) for b in bands if b.size]
     if len(spans) == 1:
