@@ -7,11 +7,13 @@ segment starts where such a move ends. Arcs are always cutting moves. Moves of z
 (counted in one warning); segments shorter than 2 points or of zero length are dropped (one warning).
 
 Positions are in m and tool directions unit vectors from the spindle to the tip; the readers convert.
-Straight moves are handled with plain floats (no numpy per point); arcs arrive as arrays.
+Straight moves are handled with plain floats (no numpy per point), or many at once as arrays
+(:meth:`SegmentBuilder.feed_many`, with the same result); arcs arrive as arrays.
 """
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -128,6 +130,39 @@ class SegmentBuilder:
             self._run.append((p, d, feed, line))
         self._cur, self._cur_dir, self._cur_line = p, d, line
 
+    def feed_many(self, pts: np.ndarray, dirs: np.ndarray, feed: float | None, lines: np.ndarray,
+                  record: Callable[[int], str]) -> None:
+        """Straight feed moves to the rows of ``pts`` (k, 3) with ``dirs`` (k, 3): what ``feed_to`` does for
+        each row in turn, vectorised. ``lines`` (k,) int64 per row; ``record(i)`` the source text of row i
+        (asked for only for messages and the rare row that goes through ``feed_to``).
+        """
+        k, i = len(pts), 0
+        if not k:
+            return
+        if self._cur is None:
+            self._feed_row(pts, dirs, feed, lines, record, 0)  # only sets the position
+            i = 1
+        # each move against the previous row; right wherever that row was kept (not a zero-length move)
+        delta = pts - np.concatenate((np.array([self._cur]), pts[:-1]))
+        sq, along = delta * delta, delta * dirs
+        length = np.sqrt(sq[:, 0] + sq[:, 1] + sq[:, 2])
+        axial = np.abs(along[:, 0] + along[:, 1] + along[:, 2]) >= _COS_AXIAL * length
+        zeros = (length <= ZERO_LENGTH_M).nonzero()[0].tolist() + [k]
+        z = 0
+        while i < k:
+            while zeros[z] < i:
+                z += 1
+            if zeros[z] > i:
+                self._feed_rows(pts, dirs, feed, lines, record, axial, i, zeros[z])
+                i = zeros[z]
+            # a zero-length move, and the moves after it one by one until one is kept (the start moved)
+            while i < k:
+                skipped = self._n_zero
+                self._feed_row(pts, dirs, feed, lines, record, i)
+                i += 1
+                if self._n_zero == skipped:
+                    break
+
     def feed_arc(self, pts: np.ndarray, dirs: np.ndarray, feed: float | None, lines: np.ndarray,
                  first_line: int, record: str = "") -> None:
         """An interpolated arc: ``pts`` (k, 3) m after the current point, ``dirs`` (k, 3), ``lines`` (k,).
@@ -174,6 +209,31 @@ class SegmentBuilder:
             self._first_zero = line
         self._n_zero += 1
 
+    def _feed_row(self, pts, dirs, feed, lines, record, i: int) -> None:
+        """Row i of a :meth:`feed_many` through ``feed_to``."""
+        self.feed_to(tuple(pts[i].tolist()), tuple(dirs[i].tolist()), feed, int(lines[i]), record(i))
+
+    def _feed_rows(self, pts, dirs, feed, lines, record, axial, a: int, b: int) -> None:
+        """``feed_to`` for rows a..b-1, none of zero length: runs of cutting moves between linking moves."""
+        linking = axial[a:b]
+        if linking.any():
+            edges = (np.diff(np.concatenate(([1], linking, [1])).astype(np.int8)).nonzero()[0] + a).tolist()
+        else:
+            edges = [a, b]
+        for s, e in zip(edges[::2], edges[1::2]):  # cutting moves s..e-1; rows before s are linking moves
+            if s > a:
+                self.break_()
+                self._set_cur(pts, dirs, lines, s - 1)
+            self._begin(int(lines[s]), feed, record(s))
+            self._flush()
+            self._chunks.append((pts[s:e], dirs[s:e], np.full(e - s, feed, dtype=float), lines[s:e]))
+        if axial[b - 1]:
+            self.break_()
+        self._set_cur(pts, dirs, lines, b - 1)
+
+    def _set_cur(self, pts, dirs, lines, i: int) -> None:
+        self._cur, self._cur_dir, self._cur_line = tuple(pts[i].tolist()), tuple(dirs[i].tolist()), int(lines[i])
+
     def _begin(self, line: int, feed: float | None, record: str) -> None:
         """Check the feed; open a segment at the current point unless one in this context is open."""
         if feed is None or not feed > 0:
@@ -197,10 +257,12 @@ class SegmentBuilder:
         """Turn the open segment into a CuttingSegment (or count it as dropped)."""
         self._flush()
         chunks = self._chunks
-        pts, dirs, feeds, lines = (np.concatenate([c[k] for c in chunks]) for k in range(4))
+        pts, dirs, feeds, lines = (np.concatenate(c) for c in zip(*chunks))
         ctx = self._ctx or Context()
         self._open, self._ctx, self._chunks = False, None, []
-        if len(pts) < 2 or float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) <= ZERO_LENGTH_M:
+        # (a first step surely over the limit makes the sum longer: no need to add the steps up)
+        if len(pts) < 2 or (math.dist(pts[0], pts[1]) <= 2 * ZERO_LENGTH_M
+                            and float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) <= ZERO_LENGTH_M):
             self._dropped.append(int(lines[0]))
             return
         feeds[0] = feeds[1]

@@ -30,6 +30,7 @@ Conventions this reader settles (see the module's tests):
 """
 from __future__ import annotations
 
+import itertools
 import math
 import re
 from typing import NamedTuple
@@ -66,6 +67,33 @@ class _Record(NamedTuple):
     text: str  # the whole record as written (for messages)
 
 
+_new_tuple = tuple.__new__
+
+
+class _Gotos:
+    """The plain one-line GOTO records up to the next record that does something (the bulk of a file).
+
+    ``args`` are their texts after ``GOTO/`` (each record is ``"GOTO/" + args``, as written, right-stripped);
+    ``nums`` is what :func:`_read_gotos` read from them: x,y,z (k, 3), the mask of 6-number GOTOs, their
+    i,j,k (m, 3) and the line numbers, as arrays; None when one of them is not clean or the block is too
+    short to be read at once.
+    """
+
+    __slots__ = ("lines", "args", "nums")
+    name = "GOTO*"  # not a record word
+
+    def __init__(self, lines: list[int], args: list[str]):
+        self.lines, self.args, self.nums = lines, args, None
+
+    def text(self, k: int) -> str:
+        return "GOTO/" + self.args[k]
+
+    def record(self, k: int) -> _Record:
+        # (_parse_line would strip the arguments too: float() ignores the spaces; tuple.__new__ skips the
+        # NamedTuple's __new__, a Python call)
+        return _new_tuple(_Record, (self.lines[k], "GOTO", self.args[k], "GOTO/" + self.args[k]))
+
+
 def read_apt(text: str, *, source: str = "<apt>", units: str | None = None,
              chord_tol_mm: float = 0.01) -> Toolpath:
     """Read APT CL data (the text of a ``.cl``/``.apt``/``.cls`` file) into a :class:`Toolpath`.
@@ -89,18 +117,31 @@ def read_apt(text: str, *, source: str = "<apt>", units: str | None = None,
 
 
 # -- lines -> records ----------------------------------------------------------------------------------------
-def _records(text: str, source: str) -> tuple[list[_Record], list[int]]:
-    """Split the text into records (comments stripped, continuations joined) and listing-text line numbers."""
-    records: list[_Record] = []
+def _records(text: str, source: str) -> tuple[list, list[int]]:
+    """Split the text into records (comments stripped, continuations joined) and listing-text line numbers.
+
+    The plain GOTOs up to the next other record are collected in one :class:`_Gotos` (making a record for
+    each costs more than reading it); records that change nothing (:data:`_NO_OPS`) are checked and dropped.
+    """
+    records: list = []
     listing: list[int] = []
     pending: list[str] = []  # parts of a continued record
     start = 0
-    lines = text.splitlines()
-    for n, raw in enumerate(lines, 1):
-        if raw.startswith("GOTO/") and "$" not in raw and not pending:  # the bulk of a file: fast path
-            body = raw.rstrip()
-            records.append(_Record(n, "GOTO", body[5:], body))
-            continue
+    lines, args = [], []  # the plain GOTOs since the last other record
+    add_line, add_args = lines.append, args.append
+    for n, raw in enumerate(text.splitlines(), 1):
+        if raw.startswith("GOTO/") and not pending:  # the bulk of a file: the text _parse_line would give
+            if "$" not in raw:
+                add_line(n)
+                add_args(raw[5:].rstrip())
+                continue
+            cut = raw.find("$")
+            if raw.startswith("$$", cut):  # a trailing comment (NX's contact points)
+                add_line(n)
+                add_args(raw[5:cut].rstrip())
+                continue
+        if raw.startswith(_NO_OP_HEADS) and "$" not in raw and not pending:
+            continue  # what _parse_line would read as a record to drop (NX's PAINT/COLOR)
         cut = raw.find("$$")
         body = (raw if cut < 0 else raw[:cut]).strip()
         if not body:
@@ -117,11 +158,17 @@ def _records(text: str, source: str) -> tuple[list[_Record], list[int]]:
         rec = _parse_line(body, first, source)
         if rec is None:
             listing.append(first)
-        else:
+        elif rec.name not in _NO_OPS:
+            if lines:
+                records.append(_Gotos(lines, args))
+                lines, args = [], []
+                add_line, add_args = lines.append, args.append
             records.append(rec)
     if pending:
         raise InputError(f"{source}:{start}", Shown("".join(pending) + "$"),
                          "the record continues ('$' at the end) past the end of the file")
+    if lines:
+        records.append(_Gotos(lines, args))
     return records, listing
 
 
@@ -243,12 +290,14 @@ class _AptReader:
         return (-v[0], -v[1], -v[2])
 
     # -- main loop ---------------------------------------------------------------------------------------
-    def run(self, records: list[_Record]) -> None:
+    def run(self, records: list) -> None:
         """Read all records in order."""
-        handlers = {"GOTO": self._goto, "CIRCLE": self._circle, "FROM": self._from, "GODLTA": self._godlta,
-                    "RAPID": self._rapid, "FEDRAT": self._fedrat, "MSYS": self._msys, "TOOL PATH": self._tool_path,
-                    "END-OF-PATH": self._end_of_path, "TLDATA": self._tldata, "CUTTER": self._cutter,
-                    "LOADTL": self._loadtl, "LOAD": self._load, "SPINDL": self._spindl, "UNITS": _skip}
+        handlers = {"GOTO": self._goto, "GOTO*": self._gotos, "CIRCLE": self._circle, "FROM": self._from,
+                    "GODLTA": self._godlta, "RAPID": self._rapid, "FEDRAT": self._fedrat, "MSYS": self._msys,
+                    "TOOL PATH": self._tool_path, "END-OF-PATH": self._end_of_path, "TLDATA": self._tldata,
+                    "CUTTER": self._cutter, "LOADTL": self._loadtl, "LOAD": self._load, "SPINDL": self._spindl,
+                    "UNITS": _skip}
+        _read_gotos([r for r in records if type(r) is _Gotos and len(r.lines) >= _MIN_RUN])
         for rec in records:
             if self.circle is not None and rec.name != "GOTO" and (rec.name in _MOTION or rec.name in _BREAKS):
                 self._dangling_circle(f"the next motion record is {rec.name} at line {rec.line}")
@@ -321,6 +370,44 @@ class _AptReader:
         else:
             self.builder.feed_to(p, d, self.feed, rec.line, rec.text)
         self.rapid = False
+
+    def _gotos(self, block: _Gotos) -> None:
+        """The GOTOs of a block: the first alone when it ends a CIRCLE or follows RAPID; the rest at once when
+        there are enough and all are well formed, else one by one (which raises the first bad one's error).
+        """
+        first = self.circle is not None or self.rapid
+        if first:
+            self._goto(block.record(0))
+        if len(block.lines) - first < _MIN_RUN or not self._gotos_at_once(block, first):
+            for k in range(first, len(block.lines)):
+                self._goto(block.record(k))
+
+    def _gotos_at_once(self, block: _Gotos, skip_first: bool) -> bool:
+        """``_goto`` for the GOTOs of ``block`` (no CIRCLE pending, no RAPID), vectorised with the same
+        arithmetic. False, with nothing changed, unless all are clean.
+        """
+        if block.nums is None:
+            return False
+        xyz, six, ijk, lines = block.nums
+        if skip_first:
+            xyz, six, ijk, lines = xyz[1:], six[1:], ijk[int(six[0]):], lines[1:]
+        v = ijk if self.rot is None else np.column_stack(self._vector(ijk[:, 0], ijk[:, 1], ijk[:, 2]))
+        sq = v * v
+        norm = np.sqrt(sq[:, 0] + sq[:, 1] + sq[:, 2])
+        if not (norm >= 1e-9).all():
+            return False  # a zero tool vector: _set_tool_vec raises its error
+        tv = v / norm[:, None]
+        # each GOTO's tool direction: the current one until a 6-number GOTO, then the latest such
+        table = np.concatenate((np.array([self.dir]), -tv))
+        dirs = table[six.cumsum()]
+        if self.rot is None:
+            pts = xyz * self.f
+        else:
+            pts = np.column_stack(self._point(xyz[:, 0], xyz[:, 1], xyz[:, 2]))
+        if len(tv):
+            self.tool_vec, self.dir = tuple(tv[-1].tolist()), tuple(table[-1].tolist())
+        self.builder.feed_many(pts, dirs, self.feed, lines, lambda k: block.text(k + skip_first))
+        return True
 
     def _set_tool_vec(self, rec: _Record, i: float, j: float, k: float) -> None:
         v = self._vector(i, j, k)
@@ -453,10 +540,11 @@ class _AptReader:
         x = x / nx
         y = y - (y @ x) * x
         y = y / np.linalg.norm(y)
-        z = np.cross(x, y)
+        # x cross y, term by term as np.cross computes it (which costs 30 us for one pair)
+        z = np.array((x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]))
         # the origin is in the absolute frame; a new MSYS replaces the previous one
         self.origin = (n[0], n[1], n[2])
-        identity = np.allclose(np.column_stack([x, y, z]), np.eye(3), atol=1e-12, rtol=0)
+        identity = bool((np.abs(np.column_stack([x, y, z]) - _EYE) <= 1e-12).all())  # allclose, finite values
         # None: the absolute frame itself (no work per point)
         self.rot = None if identity and not any(self.origin) else (tuple(x), tuple(y), tuple(z))
         self.dir = self._tool_dir()
@@ -559,12 +647,87 @@ class _AptReader:
 
 
 _BREAKS = frozenset({"TOOL PATH", "END-OF-PATH", "LOADTL", "LOAD", "MSYS", "FINI"})
+_NO_OPS = IGNORED_RECORDS - {"FINI", "STOP"}  # records that change nothing: _records drops them
+_NO_OP_HEADS = tuple(f"{w}/" for w in sorted(_NO_OPS))
+_MIN_RUN = 24  # shorter runs of GOTOs are quicker record by record (measured)
+_BIG = 1e100  # numbers beyond this go record by record (whose sum and overflow checks then apply)
+
+
+_XYZ, _IJK, _EYE = np.arange(3), np.arange(3, 6), np.eye(3)
+_PLAIN = b"0123456789+-.eE,"  # what plain decimal numbers are written with
+
+
+def _read_gotos(blocks: list[_Gotos]) -> None:
+    """Set each block's ``nums``, reading the numbers of all GOTOs in one go (block by block if that fails)."""
+    if not blocks:
+        return
+    whole = _goto_numbers(list(itertools.chain.from_iterable(b.args for b in blocks)))
+    if whole is None:  # somewhere a string that is not numbers: block by block, to keep the others quick
+        for b in blocks:
+            part = _goto_numbers(b.args)
+            if part is not None and part[3].all():
+                b.nums = (*part[:3], np.array(b.lines, dtype=np.int64))
+        return
+    xyz, six, ijk, ok = whole
+    c6 = np.concatenate(([0], six.cumsum())).tolist()  # 6-number GOTOs before each GOTO
+    g0 = 0
+    for b in blocks:
+        g1 = g0 + len(b.lines)
+        if ok[g0:g1].all():
+            b.nums = (xyz[g0:g1], six[g0:g1], ijk[c6[g0]:c6[g1]], np.array(b.lines, dtype=np.int64))
+        g0 = g1
+
+
+def _goto_numbers(args: list[str]) -> tuple | None:
+    """The numbers of GOTO argument strings: x,y,z (k, 3), the mask of 6-number GOTOs, their i,j,k (m, 3), and
+    which GOTOs are clean (3 or 6 numbers, all below :data:`_BIG` in magnitude). None when a string is not
+    numbers as ``float`` reads them.
+    """
+    joined = "\n".join(args).encode(errors="surrogatepass")  # no argument holds a line break
+    raw = np.frombuffer(joined, dtype=np.uint8)
+    breaks, commas = (raw == 10).nonzero()[0], (raw == 44).nonzero()[0]  # single bytes in UTF-8
+    data = joined.replace(b"\n", b",")
+    flat = _plain_numbers(data, len(breaks) + len(commas) + 1)
+    if flat is None:
+        tokens = data.decode(errors="surrogatepass").split(",")
+        try:
+            flat = np.fromiter(map(float, tokens), dtype=float, count=len(tokens))
+        except ValueError:
+            return None
+    # each GOTO's first number: after the commas and line breaks before it
+    start = np.concatenate(([0], np.searchsorted(commas, breaks) + np.arange(1, len(breaks) + 1)))
+    counts = np.diff(start, append=len(flat))
+    ok = (counts == 3) | (counts == 6)
+    small = np.abs(flat) < _BIG
+    if not small.all():
+        ok &= np.add.reduceat(small, start, dtype=np.intp) == counts
+    idx = start[:, None] + _XYZ
+    if not ok.all():
+        idx = np.minimum(idx, len(flat) - 1)  # GOTOs of 1 or 2 numbers (not ok) would reach past the end
+    six = counts == 6
+    return flat[idx], six, flat[start[six][:, None] + _IJK], ok
+
+
+def _plain_numbers(data: bytes, count: int) -> np.ndarray | None:
+    """``count`` numbers separated by commas, parsed in C; None unless ``data`` holds nothing but digits,
+    signs, points and exponents and every number in it parses, so that ``float`` gives the same values: numpy
+    and ``float`` both call CPython's ``PyOS_string_to_double``.
+    """
+    if data.translate(None, _PLAIN):
+        return None  # spaces, inf, nan, underscores, other digits...: float() decides
+    try:
+        flat = np.fromstring(data, dtype=float, sep=",")
+    except (ValueError, DeprecationWarning):  # a token that is not a number (older numpy: warns)
+        return None
+    return flat if len(flat) == count else None  # numpy tolerates a trailing ','
 
 
 def _blend_dirs(d0: tuple, d1: tuple, t: np.ndarray) -> np.ndarray:
     """(n, 3) unit directions from ``d0`` to ``d1`` at the arc parameters ``t`` (normalised linear blend)."""
     if d0 == d1:
-        return np.broadcast_to(np.asarray(d0, dtype=float), (len(t), 3)).copy()
+        dirs = np.empty((len(t), 3))
+        dirs[:] = d0
+        return dirs
     a, b = np.asarray(d0, dtype=float), np.asarray(d1, dtype=float)
     dirs = a + (b - a) * t[:, None]
     norm = np.linalg.norm(dirs, axis=1)
