@@ -561,7 +561,7 @@ def build_parser() -> argparse.ArgumentParser:
     rq.add_argument("--seed", type=int, default=1)
     rq.add_argument("--time-limit", type=float, default=10.0)
     rq.add_argument("--k-step", type=float, default=None,
-                    help="grid step in k (default: the service's, 1 on edge tasks, 2 mm of cut on toolpaths)")
+                    help="grid step in k (default: the service's, 1 on edge tasks, 4 mm of cut on toolpaths)")
     rq.add_argument("--dalpha-step-deg", type=float, default=None,
                     help="grid step in delta-alpha (default: the service's, 1 deg)")
     _units_option(rq)
@@ -601,7 +601,7 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--seed", type=int, default=1)
     pl.add_argument("--time-limit", type=float, default=10.0, help="T-RRT time limit in s (default 10)")
     pl.add_argument("--k-step", type=float, default=None,
-                    help="planning grid step in k (default: 1 on edge tasks; 2 mm of cut on toolpaths)")
+                    help="planning grid step in k (default: 1 on edge tasks; 4 mm of cut on toolpaths)")
     pl.add_argument("--dalpha-step-deg", type=float, default=1.0, help="planning grid step in delta-alpha (default 1 deg)")
     pl.add_argument("--exact-dalpha-step-deg", type=float, default=None,
                     help="evaluate the state cost exactly every this many deg and interpolate between (default: "
