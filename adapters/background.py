@@ -109,8 +109,9 @@ class Standby:
                     prepare()
                 except BaseException:  # noqa: BLE001 - the job fails on its own if it needed it
                     pass
-                with os.fdopen(job_r, "rb") as pipe:
-                    data = pipe.read()
+                with os.fdopen(job_r, "rb") as pipe:  # its length first: a later fork may hold the pipe open
+                    head = pipe.read(8)
+                    data = pipe.read(int.from_bytes(head, "little")) if len(head) == 8 else b""
                 if data:
                     work, args = pickle.loads(data)
                     try:
@@ -143,6 +144,7 @@ class Standby:
         def send() -> None:  # in a thread: the child reads only once it is ready
             try:
                 with os.fdopen(job_fd, "wb") as pipe:
+                    pipe.write(len(data).to_bytes(8, "little"))
                     pipe.write(data)
             except OSError:
                 pass  # the child is gone: result() does the work here

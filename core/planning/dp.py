@@ -111,8 +111,9 @@ class Transitions:
     """The allowed transitions between neighbouring rows and their step costs, for a block of rows at a time.
 
     Transitions into (row i+1, column j) come from column j - shift_i - d of row i, for d = 0, +1, -1,
-    +2, ... until two successive sizes |d| admit none in the block (joint motion grows with the change,
-    so larger ones are not feasible either), or the sound bound sum_j(v_j) dt / d_alpha (on a toolpath
+    +2, ... until the joints refuse every transition of two successive sizes |d| in the block (joint
+    motion grows with the change, so larger ones are not feasible either; invalid states do not end the
+    sizes: a gap of them may be crossed), or the sound bound sum_j(v_j) dt / d_alpha (on a toolpath
     also its turn cap). A transition is allowed where both states are valid and every joint satisfies the
     motion rule of :mod:`.rmp` (:func:`~.rmp.joint_within_limit`), in single precision (0.5 urad of
     rounding against steps of ~0.02 rad).
@@ -295,6 +296,10 @@ class Transitions:
 
         steps = np.empty((2 * self.bound + 1, n_rows, na))
         used, empty_run, size = 0, 0, 0
+        # the sizes stop where the joints refuse every transition of the block, not where its states are
+        # invalid (a gap of invalid columns would end them too early): rows the row test cleared allow
+        # every size up to the bound
+        keep_all = keep_all or test.size < n_rows
         if keep_all:
             used = 2 * self.bound + 1
         while n_rows and size <= self.bound and empty_run < 2:
@@ -320,7 +325,7 @@ class Transitions:
                     rows = target[test]
                     rows[~ok] = np.inf
                     target[test] = rows
-                any_ok |= bool(target.min() < np.inf)
+                    any_ok |= bool(ok.any())  # a joint motion allowed (nan: an unreachable state, not)
             if any_ok or keep_all:
                 empty_run, used = 0, max(used, 2 * size + 1)
             else:

@@ -171,6 +171,28 @@ def test_standby_runs_its_job_in_the_child_and_falls_back_in_the_caller():
     assert Standby(lambda: None).run(lambda: "not picklable")() == "not picklable"  # a lambda: in the caller
 
 
+def test_a_standby_gets_its_job_while_a_later_fork_holds_its_pipe():
+    """The job goes with its length: a child forked after the standby (another standby here) keeps a
+    copy of the job pipe open, and the standby must not wait for its end (found by a review)."""
+    import time
+
+    from stiffmill.adapters.background import Standby
+
+    import threading
+
+    first, second = Standby(lambda: None), Standby(lambda: time.sleep(30))
+    unblock = threading.Timer(8.0, second.close)  # without the length the first would wait for this
+    unblock.start()
+    try:
+        t0 = time.monotonic()
+        assert first.run(_getpid)() != 0
+        assert time.monotonic() - t0 < 5
+    finally:
+        unblock.cancel()
+        second.close()
+        first.close()
+
+
 def test_standby_without_a_job_is_ended_and_reaped():
     import os
     import time

@@ -286,3 +286,23 @@ def test_the_row_test_from_the_exact_columns_clears_only_rows_whose_every_transi
                 both = np.isfinite(tr.cost[rows][:, (np.arange(tr.na) - d) % tr.na]) & np.isfinite(tr.cost[rows + 1])
                 assert allowed[both].all(), d
     assert cleared > 0.3 * g.k.size and (left > 0.4 * g.k.size if edge else left < 0.1 * g.k.size)
+
+
+@pytest.mark.parametrize("window", [True, False])
+def test_a_gap_of_invalid_columns_does_not_end_the_transitions_sizes(monkeypatch, straight_space, synthetic_grid,
+                                                                     window):
+    """The last row valid only 3 columns beyond where the row before it is (a turn cap of 3 allows it):
+    the tabulated pass used to stop its sizes at the first two without a valid transition and find no
+    path; both passes cross the gap (found by a review)."""
+    from stiffmill.core.planning import dp
+    from stiffmill.core.product import ProductModel
+
+    monkeypatch.setattr(ProductModel, "max_turn_deg_per_k", 3.0, raising=False)
+    monkeypatch.setattr(dp.Transitions, "WINDOW", window)
+    space = straight_space(0.257, 257.0, (-90, 90))
+    k = space.task.product.k_grid(1.0)
+    cost = 1.0 + 0.01 * np.random.default_rng(1).random((k.size, 181))
+    cost[-1, :102] = np.nan
+    cost[-2, 100:] = np.nan  # row nk-2 valid on columns <= 99, row nk-1 on >= 102
+    r = plan_dp(synthetic_grid(space, 1.0, 1.0, cost), "mean")
+    assert r.columns[-2] <= 99 and r.columns[-1] >= 102 and r.columns[-1] - r.columns[-2] <= 3
