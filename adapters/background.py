@@ -16,7 +16,7 @@ import pickle
 import signal
 import sys
 import threading
-from typing import Callable, TypeVar
+from typing import Callable, NoReturn, TypeVar
 
 __all__ = ["beside", "Standby"]
 
@@ -38,18 +38,7 @@ def beside(work: Callable[[], T]) -> Callable[[], T]:
         return work
     if pid == 0:  # the child: work, send the result, leave without the parent's exit handlers
         os.close(read_fd)
-        code = 0
-        try:
-            try:
-                payload = pickle.dumps((True, work()), protocol=pickle.HIGHEST_PROTOCOL)
-            except BaseException as exc:  # noqa: BLE001 - whatever it is, the caller gets it
-                payload = pickle.dumps((False, exc), protocol=pickle.HIGHEST_PROTOCOL)
-            with os.fdopen(write_fd, "wb") as pipe:
-                pipe.write(payload)
-        except BaseException:  # noqa: BLE001 - the caller runs the work itself
-            code = 1
-        finally:
-            os._exit(code)
+        _answer(work, write_fd)
     os.close(write_fd)
 
     def abandon() -> None:
@@ -65,22 +54,45 @@ def beside(work: Callable[[], T]) -> Callable[[], T]:
         os.waitpid(pid, 0)
 
     def result() -> T:
-        with os.fdopen(read_fd, "rb") as pipe:
-            data = pipe.read()
-        _, status = os.waitpid(pid, 0)
-        if status != 0 or not data:
-            return work()
-        try:
-            ok, value = pickle.loads(data)
-        except Exception:  # noqa: BLE001 - a broken message: do it here
-            return work()
-        if not ok:
-            raise value
-        return value
+        return _answered(read_fd, pid, work)
 
     result.abandon = abandon  # type: ignore[attr-defined]
     result.pid = pid  # type: ignore[attr-defined]
     return result
+
+
+def _answer(work: Callable[[], object], write_fd: int) -> NoReturn:
+    """In a child: ``work()``'s result (or its exception) pickled into ``write_fd``, then leave without
+    the parent's exit handlers (status 1 where even that failed: the caller does the work itself)."""
+    code = 0
+    try:
+        try:
+            payload = pickle.dumps((True, work()), protocol=pickle.HIGHEST_PROTOCOL)
+        except BaseException as exc:  # noqa: BLE001 - whatever it is, the caller gets it
+            payload = pickle.dumps((False, exc), protocol=pickle.HIGHEST_PROTOCOL)
+        with os.fdopen(write_fd, "wb") as pipe:
+            pipe.write(payload)
+    except BaseException:  # noqa: BLE001 - the caller runs the work itself
+        code = 1
+    finally:
+        os._exit(code)
+
+
+def _answered(read_fd: int, pid: int, work: Callable[[], T]) -> T:
+    """In the caller: child ``pid``'s answer from ``read_fd`` (its exception re-raised), or ``work()``
+    done here where the child died or its message is broken."""
+    with os.fdopen(read_fd, "rb") as pipe:
+        data = pipe.read()
+    _, status = os.waitpid(pid, 0)
+    if status != 0 or not data:
+        return work()
+    try:
+        ok, value = pickle.loads(data)
+    except Exception:  # noqa: BLE001 - a broken message: do it here
+        return work()
+    if not ok:
+        raise value
+    return value
 
 
 class Standby:
@@ -103,7 +115,6 @@ class Standby:
         if pid == 0:  # the child: get ready, wait for the job, run it, send the result, leave
             os.close(job_w)
             os.close(res_r)
-            code = 0
             try:
                 try:
                     prepare()
@@ -112,18 +123,12 @@ class Standby:
                 with os.fdopen(job_r, "rb") as pipe:  # its length first: a later fork may hold the pipe open
                     head = pipe.read(8)
                     data = pipe.read(int.from_bytes(head, "little")) if len(head) == 8 else b""
-                if data:
-                    work, args = pickle.loads(data)
-                    try:
-                        payload = pickle.dumps((True, work(*args)), protocol=pickle.HIGHEST_PROTOCOL)
-                    except BaseException as exc:  # noqa: BLE001 - whatever it is, the caller gets it
-                        payload = pickle.dumps((False, exc), protocol=pickle.HIGHEST_PROTOCOL)
-                    with os.fdopen(res_w, "wb") as pipe:
-                        pipe.write(payload)
+                if not data:
+                    os._exit(0)  # no job came
+                work, args = pickle.loads(data)
             except BaseException:  # noqa: BLE001 - the caller runs the work itself
-                code = 1
-            finally:
-                os._exit(code)
+                os._exit(1)
+            _answer(lambda: work(*args), res_w)
         os.close(job_r)
         os.close(res_w)
         self.pid, self._job_fd, self._result_fd = pid, job_w, res_r
@@ -157,19 +162,10 @@ class Standby:
             sender.join()
 
         def result() -> T:
-            with os.fdopen(result_fd, "rb") as pipe:
-                out = pipe.read()
-            sender.join()
-            _, status = os.waitpid(pid, 0)
-            if status != 0 or not out:
-                return work(*args)
             try:
-                ok, value = pickle.loads(out)
-            except Exception:  # noqa: BLE001 - a broken message: do it here
-                return work(*args)
-            if not ok:
-                raise value
-            return value
+                return _answered(result_fd, pid, lambda: work(*args))
+            finally:
+                sender.join()
 
         result.abandon = abandon  # type: ignore[attr-defined]
         result.pid = pid  # type: ignore[attr-defined]
