@@ -19,7 +19,7 @@ Mean-type objectives need no table for most rows: their step 0.5 dk (c_i + c_i+1
 state, so where the row test clears every transition up to the bound (most rows of a toolpath), row i+1
 is 0.5 dk c_i+1 plus the least of value_i + 0.5 dk c_i over each column's window, a sliding-window
 minimum of a few whole-row operations; the backtrack finds those rows' picks again, first slot of least
-value as the table's argmin would (the NX program's DP 1.7x faster).
+value as the table's argmin would (the NX program's DP at 4 mm rows: 0.78 s tabulated, 0.55 s so).
 """
 from __future__ import annotations
 
