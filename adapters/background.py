@@ -1,9 +1,9 @@
 """Work that runs beside the caller in a forked child process: the pictures of a large plan draw while
 the text outputs are written (matplotlib holds the GIL, so a thread would not run beside them).
 
-:func:`beside` forks when the work is there; :class:`Standby` forks early and makes the child ready
-(imports: matplotlib's take 0.7 s) while the caller reads its input on the other core, and later sends it
-the work and its arguments pickled.
+:class:`Standby` forks when it is made -- early, so that the child gets ready (imports: matplotlib's
+take 0.7 s) while the caller reads its input on the other core -- and later sends it the work and its
+arguments pickled.
 
 Only on Linux, where ``fork`` is the platform's way and safe for numpy and matplotlib's Agg; elsewhere,
 or where the child fails in any way, the work runs in the caller when its result is asked for, so the
@@ -18,47 +18,9 @@ import sys
 import threading
 from typing import Callable, NoReturn, TypeVar
 
-__all__ = ["beside", "Standby"]
+__all__ = ["Standby"]
 
 T = TypeVar("T")
-
-
-def beside(work: Callable[[], T]) -> Callable[[], T]:
-    """Start ``work()`` in a forked child; returns a function that waits for and returns its result
-    (``work``'s own exception re-raised in the caller, run again in the caller if the child died), with
-    ``.abandon()`` to stop and reap the child when the caller will not ask (it failed meanwhile)."""
-    if not sys.platform.startswith("linux"):
-        return work
-    read_fd, write_fd = os.pipe()
-    try:
-        pid = os.fork()
-    except OSError:
-        os.close(read_fd)
-        os.close(write_fd)
-        return work
-    if pid == 0:  # the child: work, send the result, leave without the parent's exit handlers
-        os.close(read_fd)
-        _answer(work, write_fd)
-    os.close(write_fd)
-
-    def abandon() -> None:
-        """The caller will not ask for the result (it failed): stop the child and reap it."""
-        try:
-            os.kill(pid, 9)
-        except OSError:
-            pass
-        try:
-            os.close(read_fd)
-        except OSError:
-            pass
-        os.waitpid(pid, 0)
-
-    def result() -> T:
-        return _answered(read_fd, pid, work)
-
-    result.abandon = abandon  # type: ignore[attr-defined]
-    result.pid = pid  # type: ignore[attr-defined]
-    return result
 
 
 def _answer(work: Callable[[], object], write_fd: int) -> NoReturn:
@@ -135,7 +97,8 @@ class Standby:
 
     def run(self, work: Callable[..., T], *args) -> Callable[[], T]:
         """Send ``work(*args)`` (both pickled) to the child; returns a function that waits for and returns
-        its result as :func:`beside`'s does (with ``.abandon()``). Once per Standby."""
+        its result (the work's own exception re-raised; done in the caller where the child died), with
+        ``.abandon()`` to stop and reap the child when the caller will not ask. Once per Standby."""
         if self.pid is None:
             return lambda: work(*args)
         pid, job_fd, result_fd = self.pid, self._job_fd, self._result_fd

@@ -116,16 +116,15 @@ def plan_files(plan: Plan, name: str = "stiffmill", timings: dict | None = None,
     ``warnings``), joints.csv, the robot program of post-processor ``post`` with ``post_options``
     (:func:`~.post.post_program`; KRL: ``<name>.src``/``.dat``), costmap.npz and the pictures
     (cell.png and cell.html where the robot has collision shapes). ``parallel`` draws the pictures in a forked child
-    while the rest is written (:func:`~.background.beside`; the same files); ``standby`` (a
-    :class:`~.background.Standby` made ready by :func:`prepare_pictures`) draws them in that child."""
-    from .background import beside
+    while the rest is written, ``standby`` in that :class:`~.background.Standby`'s child (made ready by
+    :func:`prepare_pictures` beforehand); the same files."""
+    from .background import Standby
     from .post import post_program
 
     program = post_program(plan, name, post, post_options)  # first: a bad option fails before any drawing
-    if standby is not None:
-        pictures = standby.run(_pictures, _for_pictures(plan))
-    else:
-        pictures = beside(lambda: _pictures(plan)) if parallel else (lambda: _pictures(plan))
+    if standby is None and parallel:
+        standby = Standby(lambda: None)
+    pictures = (lambda: _pictures(plan)) if standby is None else standby.run(_pictures, _for_pictures(plan))
     try:
         files: dict[str, str | bytes] = {
             "plan.json": plan_json_text(plan, timings, warnings=warnings), "joints.csv": joints_csv(plan),

@@ -67,9 +67,6 @@ class _Record(NamedTuple):
     text: str  # the whole record as written (for messages)
 
 
-_new_tuple = tuple.__new__
-
-
 class _Gotos:
     """The plain one-line GOTO records up to the next record that does something (the bulk of a file).
 
@@ -89,9 +86,8 @@ class _Gotos:
         return "GOTO/" + self.args[k]
 
     def record(self, k: int) -> _Record:
-        # (_parse_line would strip the arguments too: float() ignores the spaces; tuple.__new__ skips the
-        # NamedTuple's __new__, a Python call)
-        return _new_tuple(_Record, (self.lines[k], "GOTO", self.args[k], "GOTO/" + self.args[k]))
+        # (_parse_line would strip the arguments too: float() ignores the spaces)
+        return _Record(self.lines[k], "GOTO", self.args[k], "GOTO/" + self.args[k])
 
 
 def read_apt(text: str, *, source: str = "<apt>", units: str | None = None,
@@ -540,11 +536,10 @@ class _AptReader:
         x = x / nx
         y = y - (y @ x) * x
         y = y / np.linalg.norm(y)
-        # x cross y, term by term as np.cross computes it (which costs 30 us for one pair)
-        z = np.array((x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]))
+        z = np.cross(x, y)
         # the origin is in the absolute frame; a new MSYS replaces the previous one
         self.origin = (n[0], n[1], n[2])
-        identity = bool((np.abs(np.column_stack([x, y, z]) - _EYE) <= 1e-12).all())  # allclose, finite values
+        identity = np.allclose(np.column_stack([x, y, z]), np.eye(3), atol=1e-12, rtol=0)
         # None: the absolute frame itself (no work per point)
         self.rot = None if identity and not any(self.origin) else (tuple(x), tuple(y), tuple(z))
         self.dir = self._tool_dir()
@@ -653,7 +648,7 @@ _MIN_RUN = 24  # shorter runs of GOTOs are quicker record by record (measured)
 _BIG = 1e100  # numbers beyond this go record by record (whose sum and overflow checks then apply)
 
 
-_XYZ, _IJK, _EYE = np.arange(3), np.arange(3, 6), np.eye(3)
+_XYZ, _IJK = np.arange(3), np.arange(3, 6)
 _PLAIN = b"0123456789+-.eE,"  # what plain decimal numbers are written with
 
 

@@ -274,8 +274,9 @@ class Transitions:
             c_to, c_src = self.cost[r0 + 1:r1 + 1], self.cost[r0:r1]
             dk, dtheta = self.dk[r0:r1], self.dtheta_deg[r0:r1]
             q_src, q_to = planes[:, :-1], planes[:, 1:]
-        offsets, steps = self._tabulated(c_to, c_src, shift, limit, dk, dtheta, q_src, q_to, test,
-                                         keep_all=window and bool((slot < 0).any()))
+        # rows the row test cleared allow every size up to the bound (left to the window, or tabulated)
+        cleared = bool((slot < 0).any()) if window else test.size < r1 - r0
+        offsets, steps = self._tabulated(c_to, c_src, shift, limit, dk, dtheta, q_src, q_to, test, keep_all=cleared)
         return offsets, steps, slot
 
     def _tabulated(self, c_to, c_src, shift, limit, dk, dtheta, q_src, q_to, test, keep_all: bool):
@@ -297,9 +298,7 @@ class Transitions:
         steps = np.empty((2 * self.bound + 1, n_rows, na))
         used, empty_run, size = 0, 0, 0
         # the sizes stop where the joints refuse every transition of the block, not where its states are
-        # invalid (a gap of invalid columns would end them too early): rows the row test cleared allow
-        # every size up to the bound
-        keep_all = keep_all or test.size < n_rows
+        # invalid (a gap of invalid columns would end them too early)
         if keep_all:
             used = 2 * self.bound + 1
         while n_rows and size <= self.bound and empty_run < 2:

@@ -105,26 +105,6 @@ def test_pictures_drawn_beside_are_the_same_files(plan):
     assert plan_files(plan, "square", parallel=True) == plan_files(plan, "square")
 
 
-def test_beside_returns_the_childs_result_and_raises_its_error():
-    import os
-
-    from stiffmill.adapters.background import beside
-
-    parent = os.getpid()
-    assert (beside(lambda: os.getpid())() != parent) == sys.platform.startswith("linux")  # forked on Linux only
-
-    def fails():
-        raise ValueError("the picture's data is wrong")
-    with pytest.raises(ValueError, match="the picture's data is wrong"):
-        beside(fails)()
-
-    def dies():  # a child that dies without a word: the caller does the work itself
-        if os.getpid() != parent:
-            os._exit(3)
-        return "done in the caller"
-    assert beside(dies)() == "done in the caller"
-
-
 def test_pictures_drawn_by_a_standby_child_are_the_same_files(plan):
     """plan_files(standby=...) sends the pictures to a child made ready beforehand: the same bytes."""
     from stiffmill.adapters.background import Standby
@@ -250,19 +230,3 @@ def test_joints_csv_has_time_and_path_length(plan):
     # the square: 4 x 86 mm at 5 mm/s, the spindle turns at the corner stops count no time
     assert t[-1] == pytest.approx(4 * 86 / 5.0, rel=1e-9) and np.all(np.diff(t) >= 0)
     assert s[-1] == pytest.approx(344.0, rel=1e-9)
-
-
-def test_an_abandoned_child_is_stopped_and_reaped():
-    import os
-    import time
-
-    from stiffmill.adapters.background import beside
-
-    if not sys.platform.startswith("linux"):
-        pytest.skip("the pictures are drawn beside the caller on Linux only")
-    result = beside(lambda: (time.sleep(30), b"x" * 10_000_000))
-    t0 = time.monotonic()
-    result.abandon()
-    assert time.monotonic() - t0 < 5
-    with pytest.raises(ChildProcessError):
-        os.waitpid(result.pid, os.WNOHANG)  # reaped: not even a zombie left
