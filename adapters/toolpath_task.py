@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stiffmill.core._checks import Shown
 from stiffmill.core.errors import InputError
 from stiffmill.core.force import CuttingParameters, material
 from stiffmill.core.frames import euler_zyx
@@ -42,7 +43,7 @@ class ToolpathOptions:
     ``part_frame_mm_deg``: X, Y, Z (mm) and A, B, C (deg, KUKA's Z-Y'-X'') of the toolpath's origin in
     the robot's world; ``tool``: the spindle mount of the robot folder; ``tool_diameter_mm`` and
     ``spindle_rpm`` override the file's; ``units`` is the toolpath's length unit where the file does not
-    state it; ``configuration`` (KUKA Status) forces an IK branch, else the best of the eight is chosen.
+    state it; ``feed_mm_min`` the feed of a CSV point list without a feed column; ``configuration`` (KUKA Status) forces an IK branch, else the best of the eight is chosen.
     """
 
     robot: str = "kuka_kr270_r2700_ultra"
@@ -58,13 +59,14 @@ class ToolpathOptions:
     compliance_units: str | None = None
     configuration: int | None = None  # None: chosen over the eight branches (core.planning.configuration)
     rapid_mm_s: float = DEFAULT_RAPID_M_S * 1e3
+    feed_mm_min: float | None = None  # a point list's feed where it has no feed column
 
 
 def part_frame(xyz_abc) -> np.ndarray:
     """(4, 4) transform (m) of X, Y, Z (mm), A, B, C (deg, KUKA Z-Y'-X'')."""
     v = np.asarray(xyz_abc, dtype=float)
     if v.shape != (6,) or not np.all(np.isfinite(v)):
-        raise InputError("--part-frame", list(np.ravel(v)), "must be six numbers X,Y,Z,A,B,C (mm, deg)")
+        raise InputError("--part-frame", [float(x) for x in np.ravel(v)], "must be six numbers X,Y,Z,A,B,C (mm, deg)")
     t = np.eye(4)
     t[:3, :3] = euler_zyx(*deg_to_rad(v[3:]))
     t[:3, 3] = mm_to_m(v[:3])
@@ -80,11 +82,14 @@ def cut_feed(tp: Toolpath) -> float:
     return float(f[order][np.searchsorted(c, 0.5 * c[-1])])
 
 
-def operation_processes(tp: Toolpath, base: ProcessModel, fixed=frozenset()) -> tuple[tuple, ProcessModel, list[str]]:
+def operation_processes(tp: Toolpath, base: ProcessModel, fixed=frozenset(),
+                        width_of_cut_m: float | None = None) -> tuple[tuple, ProcessModel, list[str]]:
     """Each operation's process: ``base`` with the operation's own cutter (the first TLDATA/CUTTER diameter
     it states; else the program's most used one), spindle speed and direction where it states them, and
     its feed -- the programmed feed over most of its cut length. Fields named in ``fixed``
     (``tool_diameter_m``, ``spindle_speed_rpm``, ``spindle_direction``: given by the user) keep ``base``'s.
+    ``width_of_cut_m`` is the user's a_e, the same for every operation but never more than its cutter
+    (a full slot of a smaller one, noted); None: a full slot of each operation's own cutter.
 
     Returns (a process per segment, the process of the operation that cuts most of the length, notes).
     """
@@ -108,10 +113,11 @@ def operation_processes(tp: Toolpath, base: ProcessModel, fixed=frozenset()) -> 
         if "tool_diameter_m" not in fixed:
             d = [s.tool.diameter_m for s in segs if s.tool is not None and s.tool.diameter_m is not None]
             change["tool_diameter_m"] = d[0] if d else (most_used if most_used is not None else c.tool_diameter_m)
-            if c.width_of_cut_m is not None and c.width_of_cut_m > change["tool_diameter_m"]:
-                change["width_of_cut_m"] = change["tool_diameter_m"]  # a_e <= d: a full slot of the smaller cutter
-                notes.append(f"{tp.source}: operation {op!r}: the width of cut {m_to_mm(c.width_of_cut_m):g} mm is more "
-                             f"than its {m_to_mm(change['tool_diameter_m']):g} mm cutter: a full slot")
+        d_op = change.get("tool_diameter_m", c.tool_diameter_m)
+        change["width_of_cut_m"] = d_op if width_of_cut_m is None else min(width_of_cut_m, d_op)
+        if width_of_cut_m is not None and width_of_cut_m > d_op * (1 + 1e-12):  # a_e <= d
+            notes.append(f"{tp.source}: operation {op!r}: the width of cut {m_to_mm(width_of_cut_m):g} mm is more "
+                         f"than its {m_to_mm(d_op):g} mm cutter: a full slot")
         rpms = [s.spindle_rpm for s in segs if s.spindle_rpm is not None]
         if rpms and "spindle_speed_rpm" not in fixed:
             change["spindle_speed_rpm"] = max(rpms)
@@ -149,15 +155,22 @@ def task_from_toolpath(tp: Toolpath, options: ToolpathOptions = ToolpathOptions(
     d_m = float(mm_to_m(o.tool_diameter_mm)) if o.tool_diameter_mm is not None else d_stated[0]
     base = ProcessModel(CuttingParameters(
         spindle_speed_rpm=rpm, feed_rate_m_s=cut_feed(tp), depth_of_cut_m=float(mm_to_m(o.depth_of_cut_mm)),
-        teeth=o.teeth, tool_diameter_m=d_m,
-        width_of_cut_m=None if o.width_of_cut_mm is None else float(mm_to_m(o.width_of_cut_mm))), material(o.material))
+        teeth=o.teeth, tool_diameter_m=d_m), material(o.material))
     fixed = frozenset(f for f, given in (("tool_diameter_m", o.tool_diameter_mm), ("spindle_speed_rpm", o.spindle_rpm))
                       if given is not None)
-    per_segment, process, op_notes = operation_processes(tp, base, fixed)
+    width = None if o.width_of_cut_mm is None else float(mm_to_m(o.width_of_cut_mm))
+    if width is not None and o.tool_diameter_mm is not None and o.width_of_cut_mm > o.tool_diameter_mm * (1 + 1e-12):
+        raise InputError("--width-mm", Shown(f"{o.width_of_cut_mm:g}"), f"is wider than the cutter, --tool-diameter-mm "
+                         f"{o.tool_diameter_mm:g} (a_e <= d; a_e = d is a full slot)")
+    per_segment, process, op_notes = operation_processes(tp, base, fixed, width)
     notes += op_notes
     notes.append(f"{tp.source}: depth {o.depth_of_cut_mm:g} mm, "
-                 + (f"width {o.width_of_cut_mm:g} mm" if o.width_of_cut_mm is not None else "full slot")
+                 + (f"width {o.width_of_cut_mm:g} mm" if o.width_of_cut_mm is not None
+                    else "full slot of each operation's cutter")
                  + f", {o.teeth} teeth, {o.material} for all operations (constant engagement per operation)")
+    if not np.any(np.asarray(o.part_frame_mm_deg, dtype=float)):
+        notes.append(f"{tp.source}: no part frame given (--part-frame, or part_frame in a process file): the "
+                     "program's origin is the world's, at the robot's base")
     resource = load_resource(o.robot, o.tool, None, o.compliance_units)
     product = PathProduct(tp, part_frame(o.part_frame_mm_deg), float(mm_to_m(o.rapid_mm_s)))
     task = MillingTask(product, process, resource, name or tp.source, 2 if o.configuration is None else o.configuration,
@@ -176,8 +189,10 @@ def load_toolpath_task(path: str | Path, options: ToolpathOptions = ToolpathOpti
     """Read a toolpath file (or ``text`` with ``path`` as its name) and build its task."""
     from .toolpaths import read_toolpath
 
+    # ToolpathOptions speak the command line's names (as task_from_toolpath's errors do)
     if text is None:
-        tp = read_toolpath(path, kind, units=options.units)
+        tp = read_toolpath(path, kind, units=options.units, units_from="--units", feed_mm_min=options.feed_mm_min)
     else:
-        tp = read_toolpath(kind=kind, text=text, source=str(path), units=options.units)
+        tp = read_toolpath(kind=kind, text=text, source=str(path), units=options.units, units_from="--units",
+                           feed_mm_min=options.feed_mm_min)
     return task_from_toolpath(tp, options, Path(str(path)).stem)

@@ -500,7 +500,8 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict, 
         values[fld] = v
         sources[fld] = r.source(e.attr(name))
     # what the project itself gives (not the toolpath): an operation's own cutter and spindle do not replace it
-    r.process_given = frozenset(f for f in ("tool_diameter_m", "spindle_speed_rpm") if f in values) | (
+    r.process_given = frozenset(f for f in ("tool_diameter_m", "spindle_speed_rpm", "width_of_cut_m")
+                                if f in values) | (
         frozenset({"spindle_direction"}) if e.attr("SpindleDirection") is not None else frozenset())
     stated = dict(stated or {})
     direction = stated.pop("spindle_direction", None)
@@ -989,7 +990,8 @@ def import_aml(path: str | Path, data: bytes | None = None) -> LoadedTask:
     if stated is not None:  # a toolpath: each operation with its own cutter, feed and spindle
         from stiffmill.adapters.toolpath_task import operation_processes
 
-        segment_processes, process, notes = operation_processes(product.toolpath, process,
-                                                                getattr(r, "process_given", frozenset()))
+        given = getattr(r, "process_given", frozenset())
+        segment_processes, process, notes = operation_processes(
+            product.toolpath, process, given, process.cutting.width_of_cut_m if "width_of_cut_m" in given else None)
     task = MillingTask(product, process, resource, name, cfg, segment_processes)
     return LoadedTask(task, doc.file, [str(w) for w in doc.warnings + r.warnings] + notes, files)

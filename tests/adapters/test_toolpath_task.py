@@ -3,6 +3,7 @@ TCP frames follow the program's points, errors speak in the file's terms, and th
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -83,6 +84,22 @@ def test_a_path_that_leaves_the_workspace_says_where_in_the_file(tmp_path):
     line = far.splitlines().index("G1 X60 Y200") + 1
     assert f"(operation 'RECT FINISH', on the move to point 3 of 5, line {line}, at (60, " in msg, msg
     assert ") inch)" in msg
+
+
+def test_points_in_a_message_are_the_files_records_and_a_range_ends_in_file_terms(tmp_path):
+    """An arc is one record of the file however many points interpolate it: the far move after it is point 4
+    of 5 of its segment, not its index among the interpolated points; the unreachable range ends in the
+    file's terms too."""
+    far = "G21 G17 G90\n(ARCS)\nS6000 M3\nG0 X0 Y0 Z5\nG1 Z-1 F300\nG1 X10\nG2 X30 Y0 I10 J0\nG1 X30 Y5000\nG1 X40\nG0 Z5\n"
+    p = tmp_path / "arc_far.nc"
+    p.write_text(far)
+    tf = load_toolpath_task(p, _options(part_frame_mm_deg=(1250, -20, 100, 0, 0, 0)))
+    assert len(tf.task.product.toolpath.segments[0].points_m) > 10  # the arc's interpolated points
+    with pytest.raises(PlanningError) as exc:
+        plan_task(tf.task, options=PlanOptions(dalpha_step_deg=5.0))
+    msg = str(exc.value)
+    assert "(operation 'ARCS', on the move to point 4 of 5, line 8, at (30, " in msg, msg
+    assert re.search(r"to k = [\d.]+ mm \(operation 'ARCS', (on the move to )?point [45] of 5, line [89], at", msg), msg
 
 
 def test_the_command_line_plans_a_toolpath_with_a_process_file(rect, tmp_path):
@@ -173,3 +190,67 @@ def test_each_operation_cuts_with_its_own_tool_feed_and_spindle(tmp_path):
     np.testing.assert_allclose(both.cost_m[0], alone.cost_m[0], rtol=1e-12)
     assert abs(both.cost_m[0] - state_cost(replace(task, segment_processes=()), [k_finish], [0.3], 2).cost_m[0]) > 1e-7
     assert any("operation 'FINISH': tool 6 mm" in w for w in tf.warnings)
+
+
+def _swapped(cl: str) -> str:
+    """The two operations of ``cl`` in the other order (the 6 mm cutter first)."""
+    head, rough, finish = cl.split("TOOL PATH/")
+    return head + "TOOL PATH/" + finish + "TOOL PATH/" + rough
+
+
+@pytest.mark.parametrize("order", ["16 mm first", "6 mm first"])
+def test_each_operation_is_a_full_slot_of_its_own_cutter_unless_a_width_is_given(tmp_path, order):
+    """No --width-mm: every operation's a_e is its own cutter's diameter, whichever comes first (the first
+    cutter's a_e once leaked into the next operation, halving a larger cutter's force), and nothing is noted
+    as too wide. A width wider than one cutter is that cutter's full slot, noted, in either order; it is
+    never an error naming an internal field."""
+    from dataclasses import replace
+
+    from stiffmill.core.process import ProcessModel
+
+    p = tmp_path / "two.cl"
+    p.write_text(CL_TWO_TOOLS if order == "16 mm first" else _swapped(CL_TWO_TOOLS))
+    tf = load_toolpath_task(p, _options(tool_diameter_mm=None, configuration=2))
+    by_d = {pr.cutting.tool_diameter_m: pr for pr in tf.task.segment_processes}
+    assert sorted(by_d) == pytest.approx([0.006, 0.016])
+    for d, pr in by_d.items():
+        assert pr.cutting.width_of_cut_m == d
+        alone = ProcessModel(replace(pr.cutting, width_of_cut_m=None), pr.material)  # a full slot by definition
+        assert pr.force_magnitude_n == pytest.approx(alone.force_magnitude_n, rel=1e-12)
+    assert not any("more than its" in w for w in tf.warnings)
+    assert any("full slot of each operation's cutter" in w for w in tf.warnings)
+
+    tf = load_toolpath_task(p, _options(tool_diameter_mm=None, configuration=2, width_of_cut_mm=10.0))
+    widths = {pr.cutting.tool_diameter_m: pr.cutting.width_of_cut_m for pr in tf.task.segment_processes}
+    assert widths == pytest.approx({0.006: 0.006, 0.016: 0.010})
+    assert [w for w in tf.warnings if "more than its" in w] == [
+        f"{p.name}: operation 'FINISH': the width of cut 10 mm is more than its 6 mm cutter: a full slot"]
+
+
+def test_a_point_list_without_a_feed_column_takes_the_feed_option(tmp_path):
+    """A CSV without a feed column is planned with --feed-mm-min (ToolpathOptions.feed_mm_min, a process
+    file's feed_mm_min); without it the error names the option. The option reaches the service's payloads
+    as options.process.feed_mm_min, the same document the process file is."""
+    from stiffmill.adapters.process_files import process_from_dict
+    from stiffmill.plugin.projects import load_project, process_document, request_toolpath_options
+
+    p = tmp_path / "pts.csv"
+    text = "x_mm,y_mm,z_mm\n0,0,0\n60,0,0\n60,40,0\n"
+    p.write_text(text)
+    with pytest.raises(InputError, match=r"pts\.csv:1 = x_mm,y_mm,z_mm: no feed column .*--feed-mm-min"):
+        load_toolpath_task(p, _options(spindle_rpm=6000, configuration=2))
+    options = _options(spindle_rpm=6000, configuration=2, feed_mm_min=600.0)
+    tf = load_toolpath_task(p, options)
+    np.testing.assert_allclose(tf.task.product.toolpath.segments[0].feed_m_s, 0.01)
+    kwargs, warnings = process_from_dict({"schema": "stiffmill.process/1", "feed_mm_min": 600})
+    assert kwargs == {"feed_mm_min": 600.0} and warnings == []
+    with pytest.raises(InputError, match=r"feed_mm_min = 0: must be greater than zero"):
+        process_from_dict({"schema": "stiffmill.process/1", "feed_mm_min": 0})
+    assert request_toolpath_options(process_document(options)).feed_mm_min == 600.0
+    sent = load_project(text.encode(), "text/csv", toolpath_options=request_toolpath_options(process_document(options)))
+    np.testing.assert_array_equal(sent.product.frame(np.linspace(0, 100, 5)), tf.task.product.frame(np.linspace(0, 100, 5)))
+
+
+def test_a_width_wider_than_the_given_cutter_is_an_error_naming_both_options(rect):
+    with pytest.raises(InputError, match=r"^--width-mm = 20: is wider than the cutter, --tool-diameter-mm 8 "):
+        load_toolpath_task(rect, _options(width_of_cut_mm=20.0, configuration=2))
