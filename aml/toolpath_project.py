@@ -106,11 +106,15 @@ def toolpath_product(r: _Reader, e: Element, files: dict):
     files["toolpath"] = path
     name = path.relative_to(Path(doc.file).resolve().parent).as_posix()
     mime = ((ref.attr("MIMEType").text if ref.attr("MIMEType") is not None else "") or "").strip().lower()
+    aml, a = Path(doc.file).name, ref.attr("LengthUnit")
+    units_from = (f"the attribute LengthUnit at {aml}:{a.line}" if a is not None else
+                  f"the attribute LengthUnit on the ExternalDataReference at {aml}:{ref.line}")
     try:
-        tp = read_toolpath(path, mime if mime in TOOLPATH_MIME else None, source=name, units=unit)
+        tp = read_toolpath(path, mime if mime in TOOLPATH_MIME else None, source=name, units=unit,
+                           units_from=units_from)
         product = PathProduct(tp, frame)
     except InputError as exc:
-        r.problems.append(_toolpath_problem(r, exc, name, path, ref))
+        r.problems.append(_toolpath_problem(exc, name, path))
         return None, mat, {}
     r.warnings += [_toolpath_note(w, name, path) for w in tp.warnings]
     up = product.tool_dirs[:, 2] > 0.1
@@ -137,8 +141,9 @@ def _length_unit(r: _Reader, ref: Interface):
     return u
 
 
-def _toolpath_problem(r: _Reader, exc: InputError, name: str, path: Path, ref: Interface) -> Problem:
-    """The toolpath reader's error as a problem at the toolpath's file and line (its words kept)."""
+def _toolpath_problem(exc: InputError, name: str, path: Path) -> Problem:
+    """The toolpath reader's error as a problem at the toolpath's file and line (its words kept; they name
+    the LengthUnit attribute where the unit is concerned)."""
     field, text = str(exc.field), str(exc)
     line = None
     if field.startswith(name):
@@ -150,12 +155,6 @@ def _toolpath_problem(r: _Reader, exc: InputError, name: str, path: Path, ref: I
         message = message[2:] if message.startswith(("= ", ": ")) else message
     else:  # an error that does not name the file
         message = text
-    unit = ref.attr("LengthUnit")
-    aml = Path(r.doc.file).name
-    if "states no length unit" in exc.problem:
-        message += f"; or give the attribute LengthUnit (mm or inch) on the ExternalDataReference at {aml}:{ref.line}"
-    elif unit is not None and "was given" in exc.problem:
-        message += f" (the attribute LengthUnit = {unit.text} at {aml}:{unit.line})"
     return Problem(str(path), line, "", message)
 
 

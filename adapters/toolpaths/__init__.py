@@ -18,6 +18,8 @@ from pathlib import Path
 from stiffmill.core.errors import InputError
 from stiffmill.core.toolpath import Toolpath
 
+from ._segments import UNITS_FROM
+
 __all__ = ["read_toolpath", "TOOLPATH_SUFFIXES", "TOOLPATH_MIME", "TOOLPATH_KINDS"]
 
 log = logging.getLogger(__name__)
@@ -31,7 +33,7 @@ TOOLPATH_MIME = {"text/x-apt": "apt", "text/x-gcode": "gcode", "text/csv": "csv"
 
 def read_toolpath(path_or_text: str | Path | None = None, kind: str | None = None, *, text: str | None = None,
                   source: str | None = None, units: str | None = None, chord_tol_mm: float = 0.01,
-                  feed_mm_min: float | None = None) -> Toolpath:
+                  feed_mm_min: float | None = None, units_from: str = UNITS_FROM) -> Toolpath:
     """Read a toolpath file, or toolpath text already in memory, into a :class:`Toolpath`.
 
     Parameters
@@ -47,6 +49,9 @@ def read_toolpath(path_or_text: str | Path | None = None, kind: str | None = Non
         The name used in messages and ``Toolpath.source``; by default the file's name.
     units : {"mm", "inch"}, optional
         The length unit, for files that do not state one; contradicting the file is an error.
+    units_from : str
+        How the caller's user gives ``units``, for the messages: ``"--units"`` on the command line, the
+        request's key in the service, the attribute in an AML project.
     chord_tol_mm : float
         The chord tolerance of arc interpolation (mm).
     feed_mm_min : float, optional
@@ -78,13 +83,13 @@ def read_toolpath(path_or_text: str | Path | None = None, kind: str | None = Non
     kind = _kind(kind, suffix_of, source)
     if kind == "apt":
         from .apt import read_apt
-        tp = read_apt(text, source=source, units=units, chord_tol_mm=chord_tol_mm)
+        tp = read_apt(text, source=source, units=units, chord_tol_mm=chord_tol_mm, units_from=units_from)
     elif kind == "gcode":
         from .gcode import read_gcode
-        tp = read_gcode(text, source=source, units=units, chord_tol_mm=chord_tol_mm)
+        tp = read_gcode(text, source=source, units=units, chord_tol_mm=chord_tol_mm, units_from=units_from)
     else:
         from .points_csv import read_points_csv
-        tp = read_points_csv(text, source=source, units=units, feed_mm_min=feed_mm_min)
+        tp = read_points_csv(text, source=source, units=units, feed_mm_min=feed_mm_min, units_from=units_from)
     if notes:
         tp = dataclasses.replace(tp, warnings=tuple(notes) + tp.warnings)
     log.info("%s: %d segment(s), %d point(s), %d warning(s)", source, len(tp.segments), tp.points, len(tp.warnings))

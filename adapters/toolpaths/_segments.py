@@ -14,13 +14,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from pathlib import PurePath
 
 import numpy as np
 
 from stiffmill.core._checks import Shown
 from stiffmill.core.errors import InputError
 from stiffmill.core.toolpath import CuttingSegment, Tool
+
+# how a reader's caller gives the length unit, for its messages (the command line says "--units")
+UNITS_FROM = "the units argument"
 
 __all__ = ["AXIAL_DEG", "ZERO_LENGTH_M", "Context", "SegmentBuilder"]
 
@@ -201,6 +205,14 @@ class SegmentBuilder:
         if self._dropped:
             warnings.append(f"{src}:{self._dropped[0]}: {len(self._dropped)} segment(s) with fewer than 2 points "
                             f"or of zero length dropped (starting at lines {_line_list(self._dropped)})")
+        # an operation the file does not name is named after its tool (T2), else the file: each operation
+        # has its own cutter, and messages and plots name it
+        stem = PurePath(src).stem or "program"
+        for i, seg in enumerate(self.segments):
+            if not seg.operation:
+                t = seg.tool
+                name = f"T{t.number}" if t is not None and t.number is not None else (t.name if t and t.name else stem)
+                self.segments[i] = replace(seg, operation=name)
         return self.segments, warnings
 
     # -- internals ---------------------------------------------------------------------------------------

@@ -41,7 +41,7 @@ from stiffmill.core._checks import Shown
 from stiffmill.core.errors import InputError
 from stiffmill.core.toolpath import LENGTH_UNITS, Tool, Toolpath
 
-from ._segments import Context, SegmentBuilder
+from ._segments import UNITS_FROM, Context, SegmentBuilder
 from .arcs import ArcError, arc_frame, interpolate_arc
 
 __all__ = ["read_apt", "CIRCLE_AXIS_SENSE", "IGNORED_RECORDS"]
@@ -91,7 +91,7 @@ class _Gotos:
 
 
 def read_apt(text: str, *, source: str = "<apt>", units: str | None = None,
-             chord_tol_mm: float = 0.01) -> Toolpath:
+             chord_tol_mm: float = 0.01, units_from: str = UNITS_FROM) -> Toolpath:
     """Read APT CL data (the text of a ``.cl``/``.apt``/``.cls`` file) into a :class:`Toolpath`.
 
     ``units`` ("mm" or "inch") is needed only when the file states no unit; if it contradicts the file,
@@ -99,7 +99,7 @@ def read_apt(text: str, *, source: str = "<apt>", units: str | None = None,
     field is ``"<source>:<line>"`` and whose value is the record text.
     """
     records, listing = _records(text, source)
-    unit, unit_note = _decide_units(records, source, units)
+    unit, unit_note = _decide_units(records, source, units, units_from)
     reader = _AptReader(source, unit, chord_tol_mm)
     reader.run(records)
     segments, warnings = reader.builder.finish()
@@ -185,7 +185,7 @@ def _parse_line(body: str, line: int, source: str) -> _Record | None:
 
 
 # -- units ---------------------------------------------------------------------------------------------------
-def _decide_units(records: list[_Record], source: str, units: str | None) -> tuple[str, str]:
+def _decide_units(records: list[_Record], source: str, units: str | None, units_from: str) -> tuple[str, str]:
     """The file's length unit and the note saying what decided it."""
     stated = None  # (unit, note, line)
     implied = None
@@ -214,12 +214,22 @@ def _decide_units(records: list[_Record], source: str, units: str | None) -> tup
     if decided is None:
         if given is None:
             raise InputError(source, InputError.NO_VALUE, "the file states no length unit (no UNITS record, no "
-                             "FEDRAT/IPM or FEDRAT/MMPM): pass units='mm' or units='inch'")
-        return given, f"units: {given} (from the units= argument; {source} states none)"
+                             f"FEDRAT/IPM or FEDRAT/MMPM): state it in the file or with {units_from} (mm or inch)")
+        return given, f"units: {given} (from {units_from}; {source} states none)"
     if given is not None and given != decided[0]:
         raise InputError(f"{source}:{decided[2]}", Shown(decided[1].split(' at ')[0]),
-                         f"the file is in {decided[0]}, but units={units!r} was given")
+                         f"the file is in {decided[0]}, but {units_from} gives {units!r}")
     return decided[0], f"units: {decided[0]} (from {decided[1]})"
+
+
+def _bad_number(parts: list[str]) -> str:
+    """"'3O.0' is not a number; " for the first of ``parts`` that is none."""
+    for p in parts:
+        try:
+            float(p)
+        except ValueError:
+            return f"{p.strip()!r} is not a number; "
+    return ""
 
 
 def _states_units(records: list[_Record]) -> bool:
@@ -327,7 +337,7 @@ class _AptReader:
         try:
             nums = [float(p) for p in parts]
         except ValueError:
-            raise self._error(rec, problem) from None
+            raise self._error(rec, _bad_number(parts) + problem) from None
         if len(nums) not in counts or not math.isfinite(sum(nums)):
             raise self._error(rec, problem)
         return nums
@@ -345,10 +355,11 @@ class _AptReader:
 
     # -- motion ------------------------------------------------------------------------------------------
     def _goto(self, rec: _Record) -> None:
+        parts = rec.args.split(",")
         try:
-            nums = [float(p) for p in rec.args.split(",")]
+            nums = [float(p) for p in parts]
         except ValueError:
-            nums = []
+            raise self._error(rec, _bad_number(parts) + "GOTO needs 3 or 6 numbers (x,y,z or x,y,z,i,j,k)") from None
         if len(nums) not in (3, 6) or not math.isfinite(sum(nums)):
             raise self._error(rec, "GOTO needs 3 or 6 numbers (x,y,z or x,y,z,i,j,k)")
         if self.rot is None:
@@ -517,7 +528,8 @@ class _AptReader:
         if any(w in _PER_REV for w in words):
             raise self._error(rec, "feed per revolution (IPR/MMPR) is not supported: give the feed per minute")
         if len(nums) != 1 or len(words) > 1 or (words and words[0] not in _FEED_WORDS):
-            raise self._error(rec, "FEDRAT needs one number and at most one unit word (IPM or MMPM)")
+            odd = next((f"{w!r} is neither a number nor a unit word; " for w in words if w not in _FEED_WORDS), "")
+            raise self._error(rec, odd + "FEDRAT needs one number and at most one unit word (IPM or MMPM)")
         if not nums[0] > 0 or not math.isfinite(nums[0]):
             raise self._error(rec, "the feed rate must be > 0")
         unit = _FEED_WORDS[words[0]] if words else self.unit

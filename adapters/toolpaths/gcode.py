@@ -26,7 +26,7 @@ from stiffmill.core._checks import Shown
 from stiffmill.core.errors import InputError
 from stiffmill.core.toolpath import LENGTH_UNITS, Tool, Toolpath
 
-from ._segments import Context, SegmentBuilder
+from ._segments import UNITS_FROM, Context, SegmentBuilder
 from .arcs import ArcError, arc_frame, centre_from_radius, interpolate_arc
 
 __all__ = ["read_gcode", "PLANES"]
@@ -49,13 +49,13 @@ _ARC_WORDS = {"I": 0, "J": 1, "K": 2}
 
 
 def read_gcode(text: str, *, source: str = "<gcode>", units: str | None = None,
-               chord_tol_mm: float = 0.01) -> Toolpath:
+               chord_tol_mm: float = 0.01, units_from: str = UNITS_FROM) -> Toolpath:
     """Read 3-axis G-code into a :class:`Toolpath`.
 
     ``units`` ("mm" or "inch") stands in for a missing G20/G21; contradicting the file's first G20/G21
     raises InputError. Errors name ``"<source>:<line>"`` and quote the block.
     """
-    reader = _GcodeReader(source, units, chord_tol_mm)
+    reader = _GcodeReader(source, units, chord_tol_mm, units_from)
     reader.run(text)
     segments, warnings = reader.builder.finish()
     unit = reader.first_unit or reader.given or "mm"
@@ -66,10 +66,11 @@ def read_gcode(text: str, *, source: str = "<gcode>", units: str | None = None,
 class _GcodeReader:
     """The modal state of a G-code program while its blocks are read."""
 
-    def __init__(self, source: str, units: str | None, chord_tol_mm: float):
+    def __init__(self, source: str, units: str | None, chord_tol_mm: float, units_from: str = UNITS_FROM):
         if not chord_tol_mm > 0:
             raise InputError("chord_tol_mm", chord_tol_mm, "must be > 0")
         self.source = source
+        self.units_from = units_from
         self.tol = chord_tol_mm * 1e-3
         self.given = None
         if units is not None:
@@ -103,7 +104,7 @@ class _GcodeReader:
     def unit_note(self) -> str:
         src = self.source
         if self.first_unit is None:
-            return f"units: {self.given or 'mm'} (from the units= argument; {src} has no G20/G21)"
+            return f"units: {self.given or 'mm'} (from {self.units_from}; {src} has no G20/G21)"
         code = "G20" if self.first_unit == "inch" else "G21"
         note = f"units: {self.first_unit} (from {code} at {src}:{self.first_unit_line})"
         return note + ("; the program switches units later (each move converted in its own unit)"
@@ -271,7 +272,7 @@ class _GcodeReader:
     def _set_unit(self, unit: str, n: int, raw: str) -> None:
         if self.first_unit is None:
             if self.given is not None and self.given != unit:
-                raise self._error(n, raw, f"the program is in {unit}, but units={self.given!r} was given")
+                raise self._error(n, raw, f"the program is in {unit}, but {self.units_from} gives {self.given!r}")
             self.first_unit, self.first_unit_line = unit, n
         elif unit != self.first_unit:
             self.mixed_units = True
@@ -279,7 +280,7 @@ class _GcodeReader:
 
     def _no_unit(self, n: int, raw: str) -> InputError:
         return self._error(n, raw, "no G20 (inch) or G21 (mm) before the first move or feed: "
-                                   "add one, or pass units='mm' or units='inch'")
+                                   f"add one, or give the unit with {self.units_from} (mm or inch)")
 
     def _context(self) -> Context:
         tool = Tool(name=f"T{self.tool}", number=self.tool) if self.tool is not None else None

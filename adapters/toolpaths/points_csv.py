@@ -19,7 +19,7 @@ from stiffmill.core._checks import Shown
 from stiffmill.core.errors import InputError
 from stiffmill.core.toolpath import LENGTH_UNITS, Toolpath
 
-from ._segments import Context, SegmentBuilder
+from ._segments import UNITS_FROM, Context, SegmentBuilder
 
 __all__ = ["read_points_csv", "FEED_COLUMNS"]
 
@@ -30,7 +30,7 @@ _KNOWN = {"x_mm", "y_mm", "z_mm", "x_in", "y_in", "z_in", "x", "y", "z", "i", "j
 
 
 def read_points_csv(text: str, *, source: str = "<csv>", units: str | None = None,
-                    feed_mm_min: float | None = None) -> Toolpath:
+                    feed_mm_min: float | None = None, units_from: str = UNITS_FROM) -> Toolpath:
     """Read a CSV point list into a :class:`Toolpath`; errors name ``"<source>:<line>"`` and the column."""
     rows = [(n, line) for n, line in enumerate(text.splitlines(), 1)
             if line.strip() and not line.lstrip().startswith("#")]
@@ -39,7 +39,7 @@ def read_points_csv(text: str, *, source: str = "<csv>", units: str | None = Non
     header_line, header_text = rows[0]
     header = [h.strip().lower() for h in next(csv.reader([header_text]))]
     col = _columns(header, header_line, header_text, source)
-    unit, unit_note = _unit(col, header, units, source, header_line)
+    unit, unit_note = _unit(col, header, units, source, header_line, units_from)
     notes = [unit_note]
     unknown = [h for h in header if h not in _KNOWN]
     if unknown:
@@ -47,7 +47,8 @@ def read_points_csv(text: str, *, source: str = "<csv>", units: str | None = Non
     feed_col = next((c for c in FEED_COLUMNS if c in col), None)
     if feed_col is None and feed_mm_min is None:
         raise InputError(f"{source}:{header_line}", Shown(header_text), "no feed column (feed_mm_min, feed_in_min "
-                         "or feed_mm_s): add one, or pass feed_mm_min=")
+                         "or feed_mm_s): add one, or give one feed for all moves (--feed-mm-min; feed_mm_min in a "
+                         "process file or a request's options.process)")
     if feed_col is not None and feed_mm_min is not None:
         notes.append(f"{source}:{header_line}: the column {feed_col} gives the feed; feed_mm_min={feed_mm_min} "
                      "not used")
@@ -127,7 +128,8 @@ def _key(col: dict[str, int]):
     return kinds[0] if len(kinds) == 1 else ("mixed" if kinds else "mm")
 
 
-def _unit(col: dict[str, int], header: list[str], units: str | None, source: str, line: int) -> tuple[str, str]:
+def _unit(col: dict[str, int], header: list[str], units: str | None, source: str, line: int,
+          units_from: str) -> tuple[str, str]:
     key = _key(col)
     given = None
     if units is not None:
@@ -137,11 +139,11 @@ def _unit(col: dict[str, int], header: list[str], units: str | None, source: str
     if key is None:
         if given is None:
             raise InputError(f"{source}:{line}", Shown(",".join(header)), "the columns x,y,z state no unit: name "
-                             "them x_mm,y_mm,z_mm or x_in,y_in,z_in, or pass units='mm' or units='inch'")
-        return given, f"units: {given} (from the units= argument; the columns x,y,z state none)"
+                             f"them x_mm,y_mm,z_mm or x_in,y_in,z_in, or give the unit with {units_from} (mm or inch)")
+        return given, f"units: {given} (from {units_from}; the columns x,y,z state none)"
     if given is not None and given != key:
         raise InputError(f"{source}:{line}", Shown(",".join(_XYZ[key])), f"the columns are in {key}, but "
-                         f"units={units!r} was given")
+                         f"{units_from} gives {units!r}")
     return key, f"units: {key} (from the columns {','.join(_XYZ[key])} at {source}:{line})"
 
 

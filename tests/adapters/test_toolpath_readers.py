@@ -126,12 +126,12 @@ def test_apt_fedrat_forms(record, feed):
 
 
 def test_apt_units_errors():
-    with pytest.raises(InputError, match=r"t\.cl.*no length unit.*units='mm' or units='inch'"):
+    with pytest.raises(InputError, match=r"t\.cl.*no length unit.*or with the units argument \(mm or inch\)"):
         apt(cl("FEDRAT/600", "GOTO/0,0,0", "GOTO/1,0,0"))
     tp = apt(cl("FEDRAT/600", "GOTO/0,0,0", "GOTO/1,0,0"), units="inch")
     assert tp.length_unit == "inch" and tp.segments[0].length_m == pytest.approx(0.0254)
-    assert tp.warnings[0].startswith("units: inch (from the units= argument")
-    with pytest.raises(InputError, match=r"t\.cl:1.*in inch, but units='mm'"):
+    assert tp.warnings[0].startswith("units: inch (from the units argument")
+    with pytest.raises(InputError, match=r"t\.cl:1.*in inch, but the units argument gives 'mm'"):
         apt(cl("FEDRAT/IPM,10", "GOTO/0,0,0", "GOTO/1,0,0"), units="mm")
     with pytest.raises(InputError, match=r"t\.cl:2.*contradicts UNITS"):
         apt(cl("UNITS/MM", "UNITS/INCHES", "FEDRAT/1", "GOTO/0,0,0", "GOTO/1,0,0"))
@@ -147,7 +147,9 @@ def test_apt_tool_vector_is_negated_and_persists():
 
 
 def test_apt_malformed_records_name_file_line_and_text():
-    cases = [("GOTO/1,2", "t.cl:3", "GOTO/1,2", "3 or 6 numbers"), ("GOTO/1,a,3", "t.cl:3", "GOTO/1,a,3", "3 or 6"),
+    cases = [("GOTO/1,2", "t.cl:3", "GOTO/1,2", "3 or 6 numbers"), ("GOTO/1,a,3", "t.cl:3", "GOTO/1,a,3", "'a' is not a number; GOTO needs 3 or 6"),
+             ("GOTO/1,3O.0,3", "t.cl:3", "GOTO/1,3O.0,3", "'3O.0' is not a number"),
+             ("FEDRAT/6OO", "t.cl:3", "FEDRAT/6OO", "'6OO' is neither a number nor a unit word"),
              ("GOTO/1,2,3,4", "t.cl:3", "GOTO/1,2,3,4", "3 or 6"), ("FEDRAT/IPM", "t.cl:3", "FEDRAT/IPM", "one number"),
              ("CIRCLE/0,0,0,0,0,1", "t.cl:3", "CIRCLE/0,0,0,0,0,1", "7 numbers"),
              ("MSYS/0,0,0,1,0,0", "t.cl:3", "MSYS/0,0,0,1,0,0", "9 numbers"),
@@ -412,12 +414,12 @@ def test_gcode_inch_units_feed_and_incremental():
 
 
 def test_gcode_units_and_feed_errors():
-    with pytest.raises(InputError, match=r"t\.nc:1.*no G20 \(inch\) or G21 \(mm\).*units='mm'"):
+    with pytest.raises(InputError, match=r"t\.nc:1.*no G20 \(inch\) or G21 \(mm\).*with the units argument"):
         gcode("G0 X0 Y0 Z0\nG1 X1 F100\n")
     tp = gcode("G0 X0 Y0 Z0\nG1 X1 F100\n", units="inch")
-    assert tp.warnings[0] == "units: inch (from the units= argument; t.nc has no G20/G21)"
+    assert tp.warnings[0] == "units: inch (from the units argument; t.nc has no G20/G21)"
     assert tp.length_unit == "inch" and tp.segments[0].length_m == pytest.approx(0.0254)
-    with pytest.raises(InputError, match=r"t\.nc:1.*in inch, but units='mm'"):
+    with pytest.raises(InputError, match=r"t\.nc:1.*in inch, but the units argument gives 'mm'"):
         gcode("G20\nG0 X0 Y0 Z0\n", units="mm")
     with pytest.raises(InputError, match=r"t\.nc:3 = G1 X1: G1 before any feed rate F"):
         gcode("G21\nG0 X0 Y0 Z0\nG1 X1\n")
@@ -484,6 +486,14 @@ def test_gcode_unknown_codes_one_warning_and_malformed_blocks():
         gcode("G21 F100\nG0 X0 Y0 Z0\nG2 X30 Y0 I10 J0\n")
 
 
+def test_operations_the_file_does_not_name_are_named_after_their_tool_or_the_file():
+    tp = gcode("G21 F100\nT1 M6\nG0 X0 Y0 Z0\nG1 X10\nG0 Z5\nT2 M6\nG0 X0 Y10 Z0\nG1 X10\n")
+    assert [s.operation for s in tp.segments] == ["T1", "T2"] and tp.operations == ["T1", "T2"]
+    named = gcode("G21 F100\n(ROUGH)\nT1 M6\nG0 X0 Y0 Z0\nG1 X10\n")
+    assert named.operations == ["ROUGH"]
+    assert pcsv("x_mm,y_mm,z_mm,feed_mm_min\n0,0,0,600\n1,0,0,600\n").operations == ["p"]
+
+
 def test_gcode_canned_cycle_skipped_and_position_forgotten():
     tp = gcode("G21 F100\nG0 X0 Y0 Z5\nG1 X10\nG81 X20 Y0 Z-3 R2\nX30\nG80\nG0 X40 Y0 Z5\nG1 X50\n")
     assert [s.lines.tolist() for s in tp.segments] == [[2, 3], [7, 8]]
@@ -523,7 +533,7 @@ def test_csv_inch_feed_argument_and_errors():
     assert tp.length_unit == "inch"
     tp = pcsv("x_mm,y_mm,z_mm,feed_mm_s\n0,0,0,5\n1,0,0,5\n")
     np.testing.assert_allclose(tp.segments[0].feed_m_s, 0.005)
-    with pytest.raises(InputError, match=r"p\.csv:1.*no feed column.*feed_mm_min="):
+    with pytest.raises(InputError, match=r"p\.csv:1.*no feed column.*give one feed for all moves \(--feed-mm-min"):
         pcsv("x_mm,y_mm,z_mm\n0,0,0\n1,0,0\n")
     with pytest.raises(InputError) as e:
         pcsv("x_mm,y_mm,z_mm,feed_mm_min\n0,0,0,600\n1,zz,0,600\n")
@@ -531,7 +541,7 @@ def test_csv_inch_feed_argument_and_errors():
     with pytest.raises(InputError, match=r"p\.csv:1.*x,y,z state no unit"):
         pcsv("x,y,z,feed_mm_min\n0,0,0,600\n1,0,0,600\n")
     assert pcsv("x,y,z,feed_mm_min\n0,0,0,600\n1,0,0,600\n", units="inch").length_unit == "inch"
-    with pytest.raises(InputError, match=r"p\.csv:1.*in mm, but units='inch'"):
+    with pytest.raises(InputError, match=r"p\.csv:1.*in mm, but the units argument gives 'inch'"):
         pcsv("x_mm,y_mm,z_mm,feed_mm_min\n0,0,0,600\n1,0,0,600\n", units="inch")
     with pytest.raises(InputError, match=r"p\.csv:3.*3 field\(s\), the header 4"):
         pcsv("x_mm,y_mm,z_mm,feed_mm_min\n0,0,0,600\n1,0,0\n")

@@ -204,16 +204,15 @@ def test_a_missing_or_contradicting_or_unknown_length_unit_is_reported(tmp_path)
     p = err.value.problems[0]
     assert p.file == str((tmp_path / "contour_pocket.cl").resolve()) and p.line is None
     assert "states no length unit" in p.message
-    assert re.search(r"give the attribute LengthUnit \(mm or inch\) on the ExternalDataReference at toolpath\.aml:\d+",
-                     p.message)
+    assert re.search(r"state it in the file or with the attribute LengthUnit on the ExternalDataReference at "
+                     r"toolpath\.aml:\d+ \(mm or inch\)", p.message)
 
     against = _project(tmp_path, lambda s: _set(s, "LengthUnit", "inch"))
     with pytest.raises(AmlError) as err:
         import_aml(against)
     p = err.value.problems[0]
     assert (Path(p.file).name, p.line) == ("contour_pocket.cl", 4)
-    assert re.search(r"the file is in mm, but units='inch' was given \(the attribute LengthUnit = inch at "
-                     r"toolpath\.aml:\d+\)", p.message)
+    assert re.search(r"the file is in mm, but the attribute LengthUnit at toolpath\.aml:\d+ gives 'inch'", p.message)
 
     unknown = _project(tmp_path, lambda s: _set(s, "LengthUnit", "cm"))
     with pytest.raises(AmlError, match=r"toolpath\.aml:\d+: .*ExternalInterface 'Toolpath'/Attribute 'LengthUnit': "
