@@ -199,6 +199,27 @@ def _corners(ax, plan: Plan) -> None:
     _vertical_lines(ax, ck[:: max(1, ck.size // 200)])
 
 
+def _operations(ax, plan: Plan) -> None:
+    """A toolpath's operation names along the top of the axes, each at the k where it starts, written
+    upwards; of several that start within a few pixels, the first."""
+    prod = plan.task.product
+    tp = getattr(prod, "toolpath", None)
+    if tp is None:
+        return
+    ops = [s.operation for s in tp.segments]
+    k0, k1 = ax.get_xlim()
+    px = ax.bbox.width / (k1 - k0) if k1 > k0 else 0.0
+    last = -math.inf
+    for m in [0] + [m for m in range(1, len(ops)) if ops[m] != ops[m - 1]]:
+        k = float(prod.segment_k[m, 0])
+        if (k - k0) * px - last < 9:  # a label's height at 6 pt, and some
+            continue
+        last = (k - k0) * px
+        name = ops[m] if len(ops[m]) <= 28 else ops[m][:27] + "\u2026"
+        ax.text(k, 0.985, name, transform=ax.get_xaxis_transform(), rotation=90, ha="left", va="top", fontsize=6,
+                color="0.1", clip_on=True, zorder=3, bbox=dict(boxstyle="square,pad=0.15", fc="white", ec="none", alpha=0.75))
+
+
 def _vertical_lines(ax, k) -> None:
     """Thin lines across the axes at ``k`` as ``axvline`` draws them, in one collection (not an artist each)."""
     from matplotlib.collections import LineCollection
@@ -276,6 +297,7 @@ def costmap_png(plan: Plan) -> bytes:
     for path, style, label in paths:
         _line(ax, *_wrap_breaks(path.k, rad_to_deg(path.dalpha)), label=label, **style)
     _corners(ax, plan)
+    _operations(ax, plan)
     ax.set_xlabel(_k_label(plan))
     ax.set_ylabel("delta-alpha (deg)")
     ax.set_title(f"RMP cost map ({plan.task.resource.compliance.units} reading); grey: invalid states"
@@ -308,6 +330,7 @@ def deviation_png(plan: Plan) -> bytes:
         title += f"\ncompensated ({f['iterations']} iterations): predicted residual mean {f['residual_mean_mm']:.2g} mm, " \
                  f"max {f['residual_max_mm']:.2g} mm"
     _corners(ax, plan)
+    _operations(ax, plan)
     ax.set_ylabel("TCP deviation (mm, part frame)")
     ax.set_title(title, fontsize=10)
     # fixed places: matplotlib's "best" searches every line at each draw (0.1 s on a toolpath's)

@@ -205,11 +205,14 @@ class PathProduct:
         inv = np.linalg.inv(self.part_in_world)
         p = tp.in_file_units(inv[:3, :3] @ self.position(np.array([kk]))[0] + inv[:3, 3])
         at = f"at ({', '.join(f'{x:.6g}' for x in p)}) {tp.length_unit}"
-        n = i - first + 1
-        if abs(self.k_nodes[i] - kk) < 1e-6 or i + 1 >= len(self.k_nodes) or self.segment_of_node[i + 1] != s:
-            spot = f"point {n} of {len(seg.points_m)}, line {int(self.lines[i])}"
+        # points are counted as the file's records: an arc's interpolated points are its one record
+        lines = self.lines[first:first + len(seg.points_m)]
+        record = np.cumsum(np.concatenate([[True], lines[1:] != lines[:-1]]))
+        j, last = i - first, len(lines) - 1
+        if abs(self.k_nodes[i] - kk) < 1e-6 and (j == last or lines[j + 1] != lines[j]) or j == last:
+            spot = f"point {record[j]} of {record[-1]}, line {int(lines[j])}"
         else:
-            spot = f"on the move to point {n + 1} of {len(seg.points_m)}, line {int(self.lines[i + 1])}"
+            spot = f"on the move to point {record[j + 1]} of {record[-1]}, line {int(lines[j + 1])}"
         return f"k = {kk:g} mm (operation {seg.operation!r}, {spot}, {at})"
 
     def cutting(self, k) -> np.ndarray:

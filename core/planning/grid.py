@@ -260,8 +260,8 @@ def describe_ranges(grid: RmpGrid, most: int = 3) -> str:
     that collides at the start of the stretch, at its freest delta-alpha."""
     ranges = invalid_k_ranges(grid)
     prod = grid.space.task.product
-    text = "; ".join(f"from {prod.where(a)} to k = {b:g}: {r}{_collision_detail(grid, a) if r == 'COLLISION' else ''}"
-                     for a, b, r in ranges[:most])
+    text = "; ".join(f"from {prod.where(a)} to {prod.where(b)}: {r}"
+                     f"{_collision_detail(grid, a) if r == 'COLLISION' else ''}" for a, b, r in ranges[:most])
     return text + (f"; and {len(ranges) - most} more" if len(ranges) > most else "")
 
 
