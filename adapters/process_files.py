@@ -185,6 +185,10 @@ def _read(root: _Doc, base_dir: Path | None) -> dict:
     if rapid is not None and not rapid > 0:
         raise InputError(root.field("rapid_mm_s"), root.data["rapid_mm_s"], "must be greater than zero")
     v["rapid_mm_s"] = rapid
+    feed = _number(root, "feed_mm_min")
+    if feed is not None and not feed > 0:
+        raise InputError(root.field("feed_mm_min"), root.data["feed_mm_min"], "must be greater than zero")
+    v["feed_mm_min"] = feed
     length = root.get("units", None)
     if length is not None:
         u = _UNITS.get(length.strip().lower()) if isinstance(length, str) else None

@@ -40,12 +40,15 @@ def _toolpath_options(args, warnings: list):
     fields = {"robot": args.robot, "material": args.material, "depth_of_cut_mm": args.depth_mm,
               "width_of_cut_mm": args.width_mm, "teeth": args.teeth, "spindle_rpm": args.spindle_rpm,
               "tool_diameter_mm": args.tool_diameter_mm, "units": args.units,
-              "compliance_units": args.compliance_units, "rapid_mm_s": args.rapid_mm_s}
+              "compliance_units": args.compliance_units, "rapid_mm_s": args.rapid_mm_s,
+              "feed_mm_min": args.feed_mm_min}
     if args.part_frame is not None:
         try:
             fields["part_frame_mm_deg"] = tuple(float(x) for x in args.part_frame.split(","))
         except ValueError:
             raise InputError("--part-frame", args.part_frame, "must be six numbers X,Y,Z,A,B,C (mm, deg)") from None
+        if len(fields["part_frame_mm_deg"]) != 6:
+            raise InputError("--part-frame", args.part_frame, "must be six numbers X,Y,Z,A,B,C (mm, deg)")
     if args.configuration is not None:
         fields["configuration"] = args.configuration
     return ToolpathOptions(**{**base, **{k: v for k, v in fields.items() if v is not None}})
@@ -59,10 +62,12 @@ def _load(path: str, compliance_units: str | None, args=None):
     from stiffmill.plugin.projects import load_project, with_compliance_units
 
     warnings: list[str] = []
-    options = None if args is None else _toolpath_options(args, warnings)
-    task = load_project(path, warnings=warnings, toolpath_options=options)
-    for w in warnings:
-        print(f"stiffmill: warning: {w}", file=sys.stderr)
+    try:
+        options = None if args is None else _toolpath_options(args, warnings)
+        task = load_project(path, warnings=warnings, toolpath_options=options)
+    finally:  # the warnings so far (a process file's misspelt key) explain an error too
+        for w in warnings:
+            print(f"stiffmill: warning: {w}", file=sys.stderr)
     return LoadedTask(with_compliance_units(task, compliance_units, "--compliance-units"), path, warnings)
 
 
@@ -346,6 +351,8 @@ def cmd_request(args) -> int:
             return 2 if exc.code == "BAD_REQUEST" else 3
     written = write_outputs(files, args.out)
     doc = json.loads(files["plan.json"])
+    for w in doc.get("warnings", []):  # the service's notes, as `stiffmill plan` prints its own
+        print(f"stiffmill: warning: {w}", file=sys.stderr)
     sm = doc["summary"]
     print(f"planned by worker {meta.get('worker')} in {meta.get('planning_time_s', 0):.3f} s: max {sm['max_deviation_mm']:.3f} mm, "
           f"mean {sm['mean_deviation_mm']:.3f} mm (delta-alpha = 0: {sm['baseline']['max_deviation_mm']:.3f} / "
@@ -407,6 +414,8 @@ def _configuration_option(sp):
 
 def _toolpath_group(sp, robots: str = "bundled robot or robot folder"):
     """The options of what a CAM toolpath does not state (read by :func:`_toolpath_options`)."""
+    from stiffmill.core.force import MATERIALS
+
     tp = sp.add_argument_group("toolpath tasks", "what a CAM toolpath does not state")
     tp.add_argument("--process", metavar="FILE.json",
                     help="a stiffmill.process/1 file with the values below (the options given here override it)")
@@ -416,11 +425,14 @@ def _toolpath_group(sp, robots: str = "bundled robot or robot folder"):
     tp.add_argument("--depth-mm", type=float, help="depth of cut a_p (mm)")
     tp.add_argument("--width-mm", type=float, help="width of cut a_e (mm; default: a full slot)")
     tp.add_argument("--teeth", type=int, help="teeth of the cutter")
-    tp.add_argument("--material", help="work material of the table (default S235JR)")
+    tp.add_argument("--material", help="work material, one of the force model's (core.force.MATERIALS: "
+                                       f"{', '.join(sorted(MATERIALS))}; default S235JR)")
     tp.add_argument("--spindle-rpm", type=float, help="spindle speed (default: the toolpath's)")
     tp.add_argument("--tool-diameter-mm", type=float, help="cutter diameter (default: the toolpath's)")
     tp.add_argument("--units", choices=["mm", "inch"], help="length unit of a toolpath that does not state it")
     tp.add_argument("--rapid-mm-s", type=float, help="speed of the linking moves between cuts (default 250)")
+    tp.add_argument("--feed-mm-min", type=float,
+                    help="the feed of all moves of a CSV point list without a feed column (mm/min)")
 
 
 def _collision_options(sp) -> None:

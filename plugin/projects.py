@@ -295,7 +295,15 @@ def load_project(source: str | Path | bytes, encoding: str | None = None, *, wor
         if kind == "json":
             from stiffmill.adapters.task_files import load_task
 
-            tf = load_task(path)
+            try:
+                tf = load_task(path)
+            except InputError as exc:
+                if "is not valid JSON" not in exc.problem or path.suffix.lower() == ".json":
+                    raise
+                from stiffmill.adapters.toolpaths import TOOLPATH_SUFFIXES
+
+                raise InputError(exc.field, exc.value, f"{exc.problem} (read as a JSON task: {path.suffix or 'no suffix'} "
+                                 f"is none of .aml, .amlx, .zip, {', '.join(TOOLPATH_SUFFIXES)})") from None
             if warnings is not None:
                 warnings.extend(tf.warnings)
             return tf.task
@@ -336,7 +344,8 @@ def _load_in(folder: Path, payload: bytes | None, path: Path | None, kind: str, 
 # the command line's names of what a toolpath task needs -> the keys of a process document
 _PROCESS_KEY = {"--depth-mm": "depth_of_cut_mm", "--teeth": "teeth", "--tool-diameter-mm": "tool_diameter_mm",
                 "--spindle-rpm": "spindle_speed_rpm", "--width-mm": "width_of_cut_mm", "--material": "material",
-                "--robot": "robot", "--part-frame": "part_frame", "--units": "units", "--rapid-mm-s": "rapid_mm_s"}
+                "--robot": "robot", "--part-frame": "part_frame", "--units": "units", "--rapid-mm-s": "rapid_mm_s",
+                "--feed-mm-min": "feed_mm_min"}
 
 
 def _in_request_terms(exc: InputError) -> InputError:
@@ -362,7 +371,8 @@ def _toolpath_payload(payload: bytes, encoding: str, options, warnings: list | N
         raise ProjectError(label, f"is not UTF-8 text (byte {exc.start}); a toolpath payload ({encoding}) is sent "
                                   "as UTF-8") from None
     o = ToolpathOptions() if options is None else options
-    tp = read_toolpath(text=text, kind=fmt, source=label, units=o.units)
+    tp = read_toolpath(text=text, kind=fmt, source=label, units=o.units, units_from=f"{PROCESS_OPTION}.units",
+                       feed_mm_min=o.feed_mm_min)
     try:
         tf = task_from_toolpath(tp, o, "payload")
     except InputError as exc:
@@ -410,7 +420,7 @@ _PROCESS_FIELDS = (("robot", "robot", str), ("tool", "tool", str), ("material", 
                    ("teeth", "teeth", int), ("spindle_rpm", "spindle_speed_rpm", float),
                    ("tool_diameter_mm", "tool_diameter_mm", float), ("units", "units", str),
                    ("compliance_units", "compliance_units", str), ("configuration", "configuration", int),
-                   ("rapid_mm_s", "rapid_mm_s", float))
+                   ("rapid_mm_s", "rapid_mm_s", float), ("feed_mm_min", "feed_mm_min", float))
 
 
 def process_document(options) -> dict:

@@ -56,6 +56,12 @@ def grid_states(task, k_step: float | None, dalpha_step_deg: float) -> int:
     return (int(round(nk)) + 1) * (int(round(na)) + 1)
 
 
+def _with_warnings(details: dict, exc: Exception) -> dict:
+    """A BAD_REQUEST's details with the warnings the request had drawn before it failed (``warnings``)."""
+    w = getattr(exc, "request_warnings", ())
+    return {**details, "warnings": list(w)} if w else details
+
+
 def plan_request(payload: bytes, encoding: str, options: dict, progress=None, workdir=None,
                  max_states: int = DEFAULT_MAX_STATES) -> tuple[bytes, float]:
     """Plan one request: (reply body, planning seconds). The body is the plan document as JSON, or with
@@ -74,6 +80,7 @@ def plan_request(payload: bytes, encoding: str, options: dict, progress=None, wo
     from stiffmill.adapters.outputs import pack_files, plan_files
     from stiffmill.adapters.plan_json import plan_json_text
     from stiffmill.core.planning.plan import PlanOptions, plan_task
+    from stiffmill.core.errors import StiffmillError
     from stiffmill.core.planning.rmp import ValidityThresholds
 
     from .projects import load_project, project_kind, request_toolpath_options, with_compliance_units
@@ -87,8 +94,12 @@ def plan_request(payload: bytes, encoding: str, options: dict, progress=None, wo
     if process is not None and not toolpath:
         raise ServiceError("BAD_REQUEST", f"options.process: only toolpath payloads take options.process (text/x-apt, "
                                           f"text/x-gcode, text/csv), not {encoding}", {"field": "options.process"})
-    toolpath_options = request_toolpath_options(process, warnings) if toolpath else None
-    task = load_project(payload, encoding, workdir=workdir, warnings=warnings, toolpath_options=toolpath_options)
+    try:
+        toolpath_options = request_toolpath_options(process, warnings) if toolpath else None
+        task = load_project(payload, encoding, workdir=workdir, warnings=warnings, toolpath_options=toolpath_options)
+    except StiffmillError as exc:  # the warnings so far explain it (a misspelt key of options.process)
+        exc.request_warnings = tuple(warnings)  # type: ignore[attr-defined]
+        raise
     if toolpath and program:
         task = replace(task, name=program)
     cfg = task.configuration
@@ -163,9 +174,10 @@ def worker_main(conn) -> None:
         except ServiceError as exc:
             conn.send(("error", rid, exc.code, exc.message, exc.details))
         except AmlError as exc:
-            conn.send(("error", rid, "BAD_REQUEST", str(exc), {"problems": [str(p) for p in exc.problems]}))
+            conn.send(("error", rid, "BAD_REQUEST", str(exc), _with_warnings({"problems": [str(p) for p in exc.problems]},
+                                                                               exc)))
         except InputError as exc:
-            conn.send(("error", rid, "BAD_REQUEST", str(exc), {"field": str(exc.field)}))
+            conn.send(("error", rid, "BAD_REQUEST", str(exc), _with_warnings({"field": str(exc.field)}, exc)))
         except PlanningError as exc:
             conn.send(("error", rid, "UNREACHABLE", str(exc), planning_error_details(exc)))
         except Exception as exc:  # a bug must answer INTERNAL, not kill the worker

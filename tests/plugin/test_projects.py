@@ -255,6 +255,26 @@ def test_a_toolpath_sent_as_bytes_reads_as_the_file_does(tmp_path):
         load_project(GCODE.encode(), "text/x-gcode")
 
 
+def test_a_missing_or_contradicted_unit_names_the_option_of_each_face(tmp_path):
+    """The readers' unit messages name how this face's user gives the unit: ``--units`` for a file read
+    for the command line, ``options.process.units`` for a payload, never the Python argument."""
+    no_unit = GCODE.replace("G21", "")
+    assert "G20" not in no_unit and no_unit != GCODE
+    f = tmp_path / "rect.nc"
+    f.write_text(no_unit)
+    options = _toolpath_options()
+    with pytest.raises(InputError, match=r"no G20 \(inch\) or G21 \(mm\).*give the unit with --units \(mm or inch\)$"):
+        load_project(f, toolpath_options=options)
+    with pytest.raises(InputError, match=r"give the unit with options\.process\.units \(mm or inch\)$"):
+        load_project(no_unit.encode(), "text/x-gcode", toolpath_options=options)
+    warnings: list = []
+    load_project(no_unit.encode(), "text/x-gcode", warnings=warnings, toolpath_options=_toolpath_options(units="mm"))
+    assert "units: mm (from options.process.units; payload.nc has no G20/G21)" in warnings
+    f.write_text(GCODE)
+    with pytest.raises(InputError, match=r"the program is in mm, but --units gives 'inch'"):
+        load_project(f, toolpath_options=_toolpath_options(units="inch"))
+
+
 def test_a_request_process_reads_back_to_the_same_toolpath_options():
     from stiffmill.adapters.toolpath_task import ToolpathOptions
 

@@ -515,6 +515,7 @@ def test_bad_toolpath_requests_are_bad_requests_naming_the_line_or_the_option(se
         "line": (bad_line.encode(), ENCODING_GCODE, {"process": PROCESS}),
         "missing": (GCODE.encode(), ENCODING_GCODE, {"process": no_depth}),
         "none": (GCODE.encode(), ENCODING_GCODE, {}),
+        "typo": (GCODE.encode(), ENCODING_GCODE, {"process": {**no_depth, "depht_of_cut_mm": 1, "teeth": 4}}),
         "range": (GCODE.encode(), ENCODING_GCODE, {"process": dict(PROCESS, depth_of_cut_mm=2000)}),
         "robot": (GCODE.encode(), ENCODING_GCODE, {"process": dict(PROCESS, robot=str(REPO / "adapters" / "robots"
                                                                                       / "kuka_kr270_r2700_ultra"))}),
@@ -541,6 +542,10 @@ def test_bad_toolpath_requests_are_bad_requests_naming_the_line_or_the_option(se
         assert got[name].message.startswith("options.process.depth_of_cut_mm, options.process.teeth"), name
         assert "payload.nc does not state them" in got[name].message
     assert got["missing"].details["field"] == "options.process.depth_of_cut_mm, options.process.teeth"
+    assert "warnings" not in got["missing"].details
+    # what the request drew before it failed goes with the error: here the hint at the misspelt key
+    assert got["typo"].message.startswith("options.process.depth_of_cut_mm: payload.nc does not state it")
+    assert any("depht_of_cut_mm" in w and "did you mean 'depth_of_cut_mm'" in w for w in got["typo"].details["warnings"])
     assert got["range"].message.startswith("options.process.depth_of_cut_mm = 2000: outside the plausible range")
     assert "options.process.robot" in got["robot"].message and "is no robot of this service" in got["robot"].message
     assert "options/process" in got["type"].message  # the request schema: an object
@@ -590,6 +595,8 @@ def test_the_request_command_sends_a_toolpath_and_writes_what_plan_writes(servic
     assert r.returncode == 0, r.stderr
     assert p.returncode == 0, p.stderr
     assert "materal: unknown key" in r.stderr  # the process file's warning, said before anything is sent
+    # the service's notes are printed as plan prints its own (the unit, what each operation cuts with)
+    assert "warning: units: mm (from G21 at payload.nc:" in r.stderr and "warning: units: mm (from G21 at rect.nc:" in p.stderr
     for name in ("joints.csv", "rect.src", "rect.dat"):
         assert (out / name).read_bytes() == (local / name).read_bytes(), name
     assert json.loads((out / "plan.json").read_text())["task"]["process"]["teeth"] == 4
