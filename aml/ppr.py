@@ -500,9 +500,9 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict, 
         values[fld] = v
         sources[fld] = r.source(e.attr(name))
     # what the project itself gives (not the toolpath): an operation's own cutter and spindle do not replace it
-    r.process_given = frozenset(f for f in ("tool_diameter_m", "spindle_speed_rpm", "width_of_cut_m")
-                                if f in values) | (
+    r.process_given = frozenset(f for f in ("tool_diameter_m", "spindle_speed_rpm") if f in values) | (
         frozenset({"spindle_direction"}) if e.attr("SpindleDirection") is not None else frozenset())
+    toolpath = stated is not None
     stated = dict(stated or {})
     direction = stated.pop("spindle_direction", None)
     for fld, (v, src) in stated.items():
@@ -561,6 +561,11 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict, 
                 return None
             fcs[axis] = fc
     frame = r.core(e, lambda: ProcessFrameConstraints(**fcs))
+    r.process_width = values.get("width_of_cut_m")
+    if toolpath and "tool_diameter_m" not in r.process_given:
+        # a toolpath's operations each have their own cutter: the width is clamped to each of them
+        # (adapters.toolpath_task.operation_processes), not checked against the one taken here
+        values = {f: v for f, v in values.items() if f != "width_of_cut_m"}
     cutting = r.core(e, lambda: CuttingParameters(**values), sources)
     if cc is None:
         mat = r.core(e.attr("Material") or e, lambda: material(mat_name))
@@ -990,8 +995,7 @@ def import_aml(path: str | Path, data: bytes | None = None) -> LoadedTask:
     if stated is not None:  # a toolpath: each operation with its own cutter, feed and spindle
         from stiffmill.adapters.toolpath_task import operation_processes
 
-        given = getattr(r, "process_given", frozenset())
         segment_processes, process, notes = operation_processes(
-            product.toolpath, process, given, process.cutting.width_of_cut_m if "width_of_cut_m" in given else None)
+            product.toolpath, process, getattr(r, "process_given", frozenset()), getattr(r, "process_width", None))
     task = MillingTask(product, process, resource, name, cfg, segment_processes)
     return LoadedTask(task, doc.file, [str(w) for w in doc.warnings + r.warnings] + notes, files)

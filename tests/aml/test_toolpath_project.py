@@ -416,3 +416,29 @@ def test_an_aml_toolpath_project_gives_each_operation_its_own_process(tmp_path):
     assert ops["POCKET"].cutting.tool_diameter_m == pytest.approx(0.006)
     assert ops["POCKET"].cutting.spindle_speed_rpm == 2000
     assert ops["CONTOUR"].cutting.tool_diameter_m != pytest.approx(0.006)
+
+
+def test_a_width_of_cut_is_clamped_to_each_operations_cutter_as_on_the_command_line(tmp_path):
+    """The example's POCKET cut with a 20 mm cutter, its CONTOUR with the 8 mm one: a WidthOfCut of 12 mm
+    is the 8 mm cutter's full slot (said so) and 12 mm on the 20 mm cutter; one of 25 mm is each cutter's
+    full slot, not an error against the cutter the project's process was built with (as the command line
+    clamps it); without a WidthOfCut each operation cuts a full slot of its own cutter."""
+    def pocket_20(cl):
+        head, pocket = cl.split("TOOL PATH/POCKET", 1)
+        return head + "TOOL PATH/POCKET" + pocket.replace("TLDATA/MILL,8.0000", "TLDATA/MILL,20.0000", 1)
+
+    cases = (("12", {"CONTOUR": 0.008, "POCKET": 0.012}, ["CONTOUR"]),
+             ("25", {"CONTOUR": 0.008, "POCKET": 0.020}, ["CONTOUR", "POCKET"]),  # wider than every cutter
+             (None, {"CONTOUR": 0.008, "POCKET": 0.020}, []))
+    for width, expected, noted in cases:
+        aml = (lambda s: _set(s, "WidthOfCut", width)) if width else (
+            lambda s: re.sub(r'\s*<Attribute Name="WidthOfCut"[^>]*><Value>[^<]*</Value></Attribute>', "", s))
+        imp = import_aml(_project(tmp_path, aml=aml, cl=pocket_20))
+        task = imp.task
+        got = {s.operation: p.cutting.width_of_cut_m for s, p in zip(task.product.toolpath.segments, task.segment_processes)}
+        assert got == pytest.approx(expected), width
+        assert {s.operation: p.cutting.tool_diameter_m for s, p in zip(task.product.toolpath.segments,
+                                                                       task.segment_processes)} == pytest.approx(
+            {"CONTOUR": 0.008, "POCKET": 0.020})
+        clamped = [str(w) for w in imp.warnings if "more than its" in str(w)]
+        assert [re.search(r"operation '(\w+)'", w).group(1) for w in clamped] == noted, clamped
