@@ -217,6 +217,7 @@ def _operations(ax, plan: Plan) -> None:
         last = (k - k0) * px
         name = ops[m] if len(ops[m]) <= 28 else ops[m][:27] + "\u2026"
         ax.text(k, 0.985, name, transform=ax.get_xaxis_transform(), rotation=90, ha="left", va="top", fontsize=6,
+                parse_math=False,  # a name is the file's text: '$' is no mathtext
                 color="0.1", clip_on=True, zorder=3, bbox=dict(boxstyle="square,pad=0.15", fc="white", ec="none", alpha=0.75))
 
 

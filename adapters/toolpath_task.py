@@ -169,8 +169,8 @@ def task_from_toolpath(tp: Toolpath, options: ToolpathOptions = ToolpathOptions(
                     else "full slot of each operation's cutter")
                  + f", {o.teeth} teeth, {o.material} for all operations (constant engagement per operation)")
     if not np.any(np.asarray(o.part_frame_mm_deg, dtype=float)):
-        notes.append(f"{tp.source}: no part frame given (--part-frame, or part_frame in a process file): the "
-                     "program's origin is the world's, at the robot's base")
+        notes.append(f"{tp.source}: the part frame is the world's origin (0, 0, 0, 0, 0, 0): the program's origin "
+                     "at the robot's base; --part-frame (part_frame in a process file or a request) places it")
     resource = load_resource(o.robot, o.tool, None, o.compliance_units)
     product = PathProduct(tp, part_frame(o.part_frame_mm_deg), float(mm_to_m(o.rapid_mm_s)))
     task = MillingTask(product, process, resource, name or tp.source, 2 if o.configuration is None else o.configuration,

@@ -51,6 +51,8 @@ def _toolpath_options(args, warnings: list):
             raise InputError("--part-frame", args.part_frame, "must be six numbers X,Y,Z,A,B,C (mm, deg)")
     if args.configuration is not None:
         fields["configuration"] = args.configuration
+    if args.feed_mm_min is not None and not (np.isfinite(args.feed_mm_min) and args.feed_mm_min > 0):
+        raise InputError("--feed-mm-min", args.feed_mm_min, "must be a feed > 0 (mm/min)")
     return ToolpathOptions(**{**base, **{k: v for k, v in fields.items() if v is not None}})
 
 
@@ -347,6 +349,8 @@ def cmd_request(args) -> int:
             files, meta = client.request_files(payload, encoding, options, program_name(args.task),
                                                timeout_s=args.timeout, progress=progress)
         except ServiceError as exc:
+            for w in (exc.details or {}).get("warnings", []):  # what the service had noted before it failed
+                print(f"stiffmill: warning: {w}", file=sys.stderr)
             print(f"stiffmill: error: {exc.code}: {exc.message}", file=sys.stderr)
             return 2 if exc.code == "BAD_REQUEST" else 3
     written = write_outputs(files, args.out)

@@ -302,8 +302,9 @@ def load_project(source: str | Path | bytes, encoding: str | None = None, *, wor
                     raise
                 from stiffmill.adapters.toolpaths import TOOLPATH_SUFFIXES
 
-                raise InputError(exc.field, exc.value, f"{exc.problem} (read as a JSON task: {path.suffix or 'no suffix'} "
-                                 f"is none of .aml, .amlx, .zip, {', '.join(TOOLPATH_SUFFIXES)})") from None
+                suffix = f"its suffix {path.suffix}" if path.suffix else "it has no suffix, and"
+                raise InputError(exc.field, exc.value, f"{exc.problem} (read as a JSON task: {suffix} is none of .aml, "
+                                 f".amlx, .zip, {', '.join(TOOLPATH_SUFFIXES)})") from None
             if warnings is not None:
                 warnings.extend(tf.warnings)
             return tf.task

@@ -205,13 +205,21 @@ class SegmentBuilder:
         if self._dropped:
             warnings.append(f"{src}:{self._dropped[0]}: {len(self._dropped)} segment(s) with fewer than 2 points "
                             f"or of zero length dropped (starting at lines {_line_list(self._dropped)})")
-        # an operation the file does not name is named after its tool (T2), else the file: each operation
-        # has its own cutter, and messages and plots name it
+        # an operation the file does not name is named after its tool (T2; a cutter known by its diameter
+        # only: the file and the diameter), else the file: each operation has its own cutter, and messages
+        # and plots name it
         stem = PurePath(src).stem or "program"
         for i, seg in enumerate(self.segments):
             if not seg.operation:
                 t = seg.tool
-                name = f"T{t.number}" if t is not None and t.number is not None else (t.name if t and t.name else stem)
+                if t is not None and t.number is not None:
+                    name = f"T{t.number}"
+                elif t is not None and t.name:
+                    name = t.name
+                elif t is not None and t.diameter_m is not None:
+                    name = f"{stem} D{t.diameter_m * 1e3:g}mm"
+                else:
+                    name = stem
                 self.segments[i] = replace(seg, operation=name)
         return self.segments, warnings
 

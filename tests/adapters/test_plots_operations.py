@@ -35,3 +35,15 @@ def test_a_toolpath_plan_names_its_operations_where_they_start(picture, monkeypa
 def test_an_edge_task_has_no_operation_names(square, monkeypatch):
     plan = plan_task(square.task, square.configuration, PlanOptions(dalpha_step_deg=5))
     assert _texts(plots.costmap_png, plan, monkeypatch) == {}
+
+
+def test_an_operation_name_is_the_files_text_not_mathtext(tmp_path, monkeypatch):
+    """A G-code comment names its operation; '$' in it is text (as mathtext it would not even parse)."""
+    p = tmp_path / "dollar.nc"
+    p.write_text(RECT.read_text().replace("(SECOND PASS)", "(PASS $^$ 2)"))
+    tf = load_toolpath_task(p, ToolpathOptions(part_frame_mm_deg=(1250.0, -20.0, 100.0, 30.0, 0.0, 0.0),
+                                               depth_of_cut_mm=1.0, teeth=4, tool_diameter_mm=8.0, configuration=2))
+    plan = plan_task(tf.task, 2, PlanOptions(dalpha_step_deg=5))
+    assert "PASS $^$ 2" in _texts(plots.costmap_png, plan, monkeypatch)
+    monkeypatch.undo()
+    assert plots.deviation_png(plan).startswith(b"\x89PNG")  # drawn whole

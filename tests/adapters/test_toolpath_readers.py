@@ -492,6 +492,10 @@ def test_operations_the_file_does_not_name_are_named_after_their_tool_or_the_fil
     named = gcode("G21 F100\n(ROUGH)\nT1 M6\nG0 X0 Y0 Z0\nG1 X10\n")
     assert named.operations == ["ROUGH"]
     assert pcsv("x_mm,y_mm,z_mm,feed_mm_min\n0,0,0,600\n1,0,0,600\n").operations == ["p"]
+    # cutters known by their diameter only stay apart: each operation has its own cutter
+    two = apt(cl("UNITS/MM", "CUTTER/8", "FEDRAT/600", "GOTO/0,0,0", "GOTO/10,0,0", "RAPID", "GOTO/0,0,50",
+                 "CUTTER/20", "RAPID", "GOTO/0,20,0", "GOTO/10,20,0"))
+    assert [(s.operation, s.tool.diameter_m) for s in two.segments] == [("t D8mm", 0.008), ("t D20mm", 0.02)]
 
 
 def test_gcode_canned_cycle_skipped_and_position_forgotten():

@@ -245,3 +245,24 @@ def test_import_warnings_are_shown_and_recorded_in_plan_json(tmp_path):
     assert "stiffmill: warning:" in r.stderr and "Coolant" in r.stderr
     doc = json.loads((tmp_path / "out" / "plan.json").read_text())
     assert any("Coolant" in w for w in doc["warnings"])
+
+
+def test_bad_toolpath_options_and_files_are_named_as_the_user_wrote_them(tmp_path):
+    """The command line's own checks: --part-frame and --feed-mm-min as written, a misspelt key of the
+    process file said before the error it explains, a file of an unknown suffix said to be one; exit 2, no
+    output folder."""
+    nc = tmp_path / "rect.nc"
+    nc.write_text((Path(__file__).resolve().parents[1] / "data" / "rect.nc").read_text())
+    typo = tmp_path / "typo.process.json"
+    typo.write_text('{"schema": "stiffmill.process/1", "depht_of_cut_mm": 1, "teeth": 4, "tool_diameter_mm": 8}')
+    txt = tmp_path / "rect.txt"
+    txt.write_text(nc.read_text())
+    base = ["--depth-mm", "1", "--teeth", "4", "--tool-diameter-mm", "8"]
+    cases = [([str(nc), "--part-frame", "1250,0,100,0,0", *base], "error: --part-frame = '1250,0,100,0,0': must be six"),
+             ([str(nc), "--feed-mm-min", "0", *base], "error: --feed-mm-min = 0.0: must be a feed > 0"),
+             ([str(nc), "--process", str(typo)], "did you mean 'depth_of_cut_mm'?\nstiffmill: error: --depth-mm: "),
+             ([str(txt)], "(read as a JSON task: its suffix .txt is none of .aml, .amlx, .zip, .cl,")]
+    for i, (args, said) in enumerate(cases):
+        r = _run("plan", *args, "--out", str(tmp_path / f"o{i}"))
+        assert r.returncode == 2 and said in r.stderr, (args, r.stderr)
+        assert "Traceback" not in r.stderr and not (tmp_path / f"o{i}").exists()
