@@ -269,9 +269,9 @@ def on_samples(space: RmpSpace, k: np.ndarray, dalpha: np.ndarray) -> tuple[np.n
     """A grid path (k, dalpha) at the product's evaluation samples (:meth:`samples`): the same path on
     edges; on a toolpath, delta-alpha interpolated (the short way round) at every point of the toolpath."""
     ks = space.task.product.samples(k)
-    if ks.size == k.size and np.array_equal(ks, k):
-        return _turns_in_steps(k, dalpha)
     lo, hi = space.bounds[1]
+    if ks.size == k.size and np.array_equal(ks, k):
+        return _turns_in_steps(k, dalpha, lo if hi - lo >= 2 * np.pi - 1e-9 else None)
     if hi - lo >= 2 * np.pi - 1e-9:  # a full turn: the short way round, wrapped back into the range
         da = np.interp(ks, k, np.unwrap(dalpha))
         da = lo + np.mod(da - lo, 2 * np.pi)
@@ -280,15 +280,18 @@ def on_samples(space: RmpSpace, k: np.ndarray, dalpha: np.ndarray) -> tuple[np.n
     return ks, np.clip(da, lo, hi)
 
 
-def _turns_in_steps(k: np.ndarray, dalpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _turns_in_steps(k: np.ndarray, dalpha: np.ndarray, circle_lo: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """A path's turns in place (successive samples at one k, a corner stop) listed in steps of at most
-    MAX_TURN_STEP_DEG: a grid coarser than that turns a column at a time (the same turn, more states)."""
+    MAX_TURN_STEP_DEG: a grid coarser than that turns a column at a time (the same turn, more states).
+    ``circle_lo``: the lower end of a full-turn delta-alpha range, whose two ends are one heading; a step
+    between its samples is the short way round (a turn from -179 to 179 deg is 2 deg, not 358)."""
     from .path import MAX_TURN_STEP_DEG
 
     k, dalpha = np.asarray(k, dtype=float), np.asarray(dalpha, dtype=float)
     if k.size < 2:
         return k, dalpha
-    step = np.diff(dalpha)
+    along = np.unwrap(dalpha) if circle_lo is not None else dalpha
+    step = np.diff(along)
     pieces = np.where(np.diff(k) == 0, np.ceil(np.abs(np.degrees(step)) / MAX_TURN_STEP_DEG - 1e-9), 1).astype(int)
     pieces = np.maximum(pieces, 1)
     if (pieces == 1).all():
@@ -296,7 +299,11 @@ def _turns_in_steps(k: np.ndarray, dalpha: np.ndarray) -> tuple[np.ndarray, np.n
     # sample i, then pieces[i] - 1 states between it and the next, evenly along the turn
     at = np.concatenate([[0.0], np.cumsum(pieces)])
     fine = np.arange(int(at[-1]) + 1, dtype=float)
-    return np.interp(fine, at, k), np.interp(fine, at, dalpha)
+    da = np.interp(fine, at, along)
+    if circle_lo is not None:
+        da = circle_lo + np.mod(da - circle_lo, 2 * np.pi)
+    da[at.astype(int)] = dalpha  # the path's own samples as they are
+    return np.interp(fine, at, k), da
 
 
 # rounds of blocking the grid states where a planned motion collides between its samples, and planning again

@@ -40,6 +40,35 @@ def test_plan_and_baseline(dp_plan):
                                atol=1e-9)
 
 
+def test_a_turn_at_a_stop_across_the_ends_of_a_full_turn_goes_the_short_way():
+    """-179 to 179 deg on a full-turn range is a 2 deg turn: listed as it is, never through 0 deg. On a
+    range that is not a circle it is the 358 deg the numbers say, in steps."""
+    from stiffmill.core.planning.path import MAX_TURN_STEP_DEG
+    from stiffmill.core.planning.plan import _turns_in_steps
+
+    k = np.array([99.0, 100.0, 100.0, 100.0, 101.0])
+    da = np.radians([-175.0, -177.0, -179.0, 177.0, 177.0])
+    ks, das = _turns_in_steps(k, da, -np.pi)
+    np.testing.assert_array_equal(ks, [99.0, 100.0, 100.0, 100.0, 100.0, 101.0])  # 4 deg in two 2 deg steps
+    np.testing.assert_allclose(np.degrees(das), [-175.0, -177.0, -179.0, 179.0, 177.0, 177.0], atol=1e-9)
+    ks, das = _turns_in_steps(k, da)
+    assert np.count_nonzero(ks == 100.0) == 3 + int(np.ceil(356 / MAX_TURN_STEP_DEG)) - 1
+    assert np.abs(np.degrees(das)).min() < 1.0  # the long way passes 0 deg
+
+
+@pytest.mark.parametrize("objective", ["max", "mean"])
+def test_a_free_end_plan_is_never_worse_than_the_best_constant_heading_by_its_own_measure(square, objective):
+    """Evaluated exactly, as the user sees it: a max plan's corner turn across +-180 deg once took the long
+    way through the worst states, 1.000 mm against the constant heading's 0.741 mm."""
+    plan = plan_task(square.task, square.configuration, PlanOptions(objective=objective))
+    c = plan.baselines["constant_heading"]
+    mine, theirs = ((plan.path.max_deviation_mm, c.max_deviation_mm) if objective == "max" else
+                    (plan.path.mean_deviation_mm, c.mean_deviation_mm))
+    assert plan.path.valid and mine <= theirs + 1e-9, (mine, theirs)
+    turns = np.abs(np.diff(np.unwrap(plan.path.dalpha)))[np.diff(plan.path.k) == 0]
+    assert turns.size and np.degrees(turns).max() <= 2.0 + 1e-9
+
+
 def test_without_corner_stops_the_baseline_fails_at_the_corners(square):
     from stiffmill.core.planning import ValidityThresholds
 
