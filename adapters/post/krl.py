@@ -372,7 +372,9 @@ def krl_program(plan: Plan, name: str = "stiffmill", options: PostOptions | None
     spindle = _Spindle(o)
 
     n_spin, n_corner, n_link = int(spin.sum()), int(corner.sum()), int(link.sum())
-    stops = (f"exact stops at {n_spin} turns of the spindle in place, {n_corner} direction changes over "
+    n_turns = int(np.count_nonzero(np.diff(np.concatenate([[0], spin.astype(np.int8)])) == 1))  # runs of turn points
+    stops = (f"exact stops at {n_turns} turns of the spindle in place ({n_spin} LIN points, C_ORI but the last), "
+             f"{n_corner} direction changes over "
              f"{o.corner_deg:g} deg, {n_link} links between segments and the end")
     motion_note = (f"; motion: SPLINE blocks of {o.spline_segment} segments (at most {o.spline_block_points} each) "
                    f"through every point; {stops}" if spline else
