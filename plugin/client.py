@@ -88,16 +88,23 @@ class PlannerClient:
         import zenoh
 
         rid = request_id or uuid.uuid4().hex
-        att = json.dumps({"request_id": rid, "options": dict(options or {})}).encode()
+        # the service stops at the same deadline (a client that gave up leaves no work behind)
+        o = dict(options or {})
+        o.setdefault("timeout_s", min(float(timeout_s), 3600.0))
+        att = json.dumps({"request_id": rid, "options": o}).encode()
         sub = None
         if progress is not None:
             sub = self.session.declare_subscriber(f"{self.keys['progress']}/{rid}",
                                                   lambda s: progress(json.loads(s.payload.to_bytes())))
         tried: set = set()
         deadline = time.monotonic() + timeout_s
+        vanished, busy = 0, None
         try:
-            for _ in range(retries + 1):
+            while True:
                 wid = self._pick(tried)
+                if wid is None and tried:  # every worker tried
+                    raise busy or ServiceError("INTERNAL", f"no worker answered after {len(tried)} tries",
+                                               {"request_id": rid})
                 key = f"{self.keys['worker']}/{wid}/plan" if wid else self.keys["plan"]
                 if wid:
                     with self._lock:
@@ -112,21 +119,33 @@ class PlannerClient:
                         with self._lock:
                             if wid in self._workers:
                                 self._workers[wid] -= 1
+                error = None
                 for r in replies:
                     if r.ok is not None:
                         meta = json.loads(r.ok.attachment.to_bytes()) if r.ok.attachment is not None else {}
                         body = r.ok.payload.to_bytes()
                         return (json.loads(body) if decode else body), meta
-                    body = r.err.payload.to_bytes()
-                    try:
-                        e = json.loads(body)
-                        raise ServiceError(e.get("code", "INTERNAL"), e.get("message", ""), e.get("details"))
-                    except (json.JSONDecodeError, AttributeError):
-                        raise ServiceError("INTERNAL", body.decode(errors="replace")) from None
-                if time.monotonic() >= deadline:
+                    error = _error_reply(r.err.payload.to_bytes(), rid)
+                    break
+                if time.monotonic() >= deadline and (error is None or error.code == "INTERNAL"):
+                    # Zenoh's own "Timeout" error reply, or none at all
                     raise ServiceError("TIMEOUT", f"no reply within {timeout_s:g} s", {"request_id": rid})
+                if error is not None and error.code == "BUSY" and wid is not None:
+                    busy = error  # this worker's queue is full: another may have room
+                    continue
+                if error is not None:
+                    raise error
                 # no reply at all: the worker vanished mid-request; try another one
-            raise ServiceError("INTERNAL", f"no worker answered after {len(tried)} tries", {"request_id": rid})
+                vanished += 1
+                if vanished > retries or wid is None:
+                    raise ServiceError("INTERNAL", f"no worker answered after {vanished} tries", {"request_id": rid})
+        except (ServiceError, KeyboardInterrupt) as exc:
+            if isinstance(exc, KeyboardInterrupt) or exc.code == "TIMEOUT":
+                try:  # the service stops the work it may still be doing
+                    self.cancel(rid)
+                except Exception:
+                    pass
+            raise
         finally:
             if sub is not None:
                 sub.undeclare()
@@ -160,6 +179,15 @@ class PlannerClient:
         """
         payload, encoding, options = pack_request(path, options, toolpath_options)
         return self.request(payload, encoding, options, **kw)
+
+
+def _error_reply(body: bytes, rid: str) -> ServiceError:
+    """The :class:`ServiceError` of an error reply: the service's JSON, or Zenoh's own text."""
+    try:
+        e = json.loads(body)
+        return ServiceError(e.get("code", "INTERNAL"), e.get("message", ""), e.get("details"))
+    except (json.JSONDecodeError, AttributeError):
+        return ServiceError("INTERNAL", body.decode(errors="replace"), {"request_id": rid})
 
 
 def pack_request(path: str | Path, options: dict | None = None, toolpath_options=None) -> tuple[bytes, str, dict]:

@@ -603,8 +603,9 @@ class PlannerService:
         if hand_on:
             self._pool.submit(self._forward, job, remote)
             return
-        self.answer_error(job, "BUSY", f"all {len(candidates)} worker queue(s) are full; try again later",
-                          {"queue_size": candidates[0].jobs.maxsize})
+        what = ("the queue of the worker it was sent to is full; try another worker or again later" if target is not None
+                else f"all {len(candidates)} worker queue(s) are full; try again later")
+        self.answer_error(job, "BUSY", what, {"queue_size": candidates[0].jobs.maxsize})
 
     def _forward(self, job: _Job, remote: list[str]):
         """Hand a request that came on the shared key while all queues here were full to another service."""

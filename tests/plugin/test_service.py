@@ -380,6 +380,53 @@ def test_beyond_capacity_requests_get_busy(single):
     assert r1["error"].code == r2["error"].code == "CANCELLED"
 
 
+def test_a_full_worker_sends_the_client_on_to_one_with_room_and_a_client_that_gives_up_cancels():
+    """Two workers of a queue of one each. A fresh client starts at the first worker: with that worker busy
+    and its queue full, its BUSY sends the request on to the second. A client whose own timeout ends first
+    answers TIMEOUT (not Zenoh's error text as INTERNAL) and cancels the request at the service."""
+    svc = Service(workers=2, queue=1)
+    cfg = zenoh_config("client", [], [svc.endpoint])
+    clients = [PlannerClient(cfg, discovery_s=2.0) for _ in range(3)]
+    try:
+        first = min(clients[0].workers())
+        assert all(min(c.workers()) == first for c in clients)  # each would start there
+        seen = [[], []]
+        t1, r1 = _start_long(clients[0], "full-1", seen[0], LONG5)
+        _wait_for(seen[0], "started")
+        t2, r2 = _start_long(clients[1], "full-2", seen[1], LONG5)
+        queued = _wait_for(seen[1], "queued")
+        assert queued["worker"] == first  # both long requests on the first worker: it is full
+        t0 = time.monotonic()
+        doc, meta = clients[2].request(TASK.read_bytes(), ENCODING_JSON, {"dalpha_step_deg": 5}, timeout_s=60)
+        assert meta["worker"] != first and time.monotonic() - t0 < 30
+        for rid in ("full-1", "full-2"):
+            clients[0].cancel(rid)
+        t1.join(30)
+        t2.join(30)
+        assert r1["error"].code == r2["error"].code == "CANCELLED"
+        # the client gives up after 1 s though the service would allow 60: TIMEOUT, and the work is cancelled
+        t0 = time.monotonic()
+        with pytest.raises(ServiceError) as exc:
+            clients[2].request(TASK.read_bytes(), ENCODING_JSON, dict(LONG5, timeout_s=60.0), timeout_s=1.0,
+                               request_id="gave-up-1")
+        assert exc.value.code == "TIMEOUT" and time.monotonic() - t0 < 10
+        # the id is free again once the service has let the request go (running on, it would be refused for
+        # tens of seconds)
+        deadline, reused = time.monotonic() + 10, None
+        while reused is None and time.monotonic() < deadline:
+            try:
+                reused, _ = clients[2].request(TASK.read_bytes(), ENCODING_JSON, {"dalpha_step_deg": 5}, timeout_s=30,
+                                               request_id="gave-up-1")
+            except ServiceError as again:
+                assert again.code == "BAD_REQUEST" and "already queued or running" in again.message
+                time.sleep(0.2)
+        assert reused is not None and "summary" in reused
+    finally:
+        for c in clients:
+            c.close()
+        assert svc.stop() == 0
+
+
 def test_a_request_id_already_in_use_is_refused(single):
     seen = []
     t, result = _start_long(single.client, "dup-1", seen, LONG5)
