@@ -71,6 +71,14 @@ class _Obj(dict):
     __slots__ = ("text", "start", "end")
 
 
+class DuplicateKeyError(ValueError):
+    """A key given twice in one JSON object (``key``; ``lineno``: the line where the object starts)."""
+
+    def __init__(self, key: str, lineno: int):
+        super().__init__(f"duplicate key {key!r}")
+        self.key, self.lineno = key, lineno
+
+
 def parse_task_json(text: str):
     """``json.loads`` whose objects also know their place in ``text`` (for line numbers in messages)."""
     dec = json.JSONDecoder()
@@ -78,7 +86,12 @@ def parse_task_json(text: str):
     def parse_object(s_and_end, strict, scan_once, object_hook, object_pairs_hook, memo=None,
                      _w=json.decoder.WHITESPACE.match):
         s, start = s_and_end
-        obj, end = json.decoder.JSONObject(s_and_end, strict, scan_once, object_hook, object_pairs_hook, memo, _w)
+        pairs, end = json.decoder.JSONObject(s_and_end, strict, scan_once, object_hook, list, memo, _w)
+        obj = dict(pairs)
+        if len(obj) != len(pairs):  # json.loads keeps the last silently: which one was meant?
+            seen: set = set()
+            key = next(k for k, _ in pairs if k in seen or seen.add(k))
+            raise DuplicateKeyError(key, s.count("\n", 0, start) + 1)
         out = _Obj(obj)
         out.text, out.start, out.end = s, start - 1, end
         return out, end
@@ -461,6 +474,9 @@ def parse_task_text(text: str, source: str = "<task>"):
     :class:`InputError` naming ``source`` and the line."""
     try:
         return parse_task_json(text)
+    except DuplicateKeyError as exc:
+        raise InputError(f"{source}:{exc.lineno}", exc.key, "is given twice in the object that starts here: give "
+                                                             "it once") from None
     except json.JSONDecodeError as exc:
         raise InputError(f"{source}:{exc.lineno}", InputError.NO_VALUE,
                          f"is not valid JSON at column {exc.colno}: {exc.msg}") from None
@@ -469,9 +485,10 @@ def parse_task_text(text: str, source: str = "<task>"):
 
 
 def task_text(data: bytes, source: str) -> str:
-    """A JSON task's bytes as text (UTF-8, as JSON files are)."""
+    """A JSON task's bytes as text (UTF-8, as JSON files are; a byte order mark before it is read past, as
+    RFC 8259 allows and Windows editors write)."""
     try:
-        return data.decode("utf-8")
+        return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise InputError(source, InputError.NO_VALUE, f"is not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at "
                                                       f"offset {exc.start}); JSON files are UTF-8") from None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 import numpy as np
@@ -642,6 +643,9 @@ def main(argv: list[str] | None = None) -> int:
     except StiffmillError as exc:
         print(f"stiffmill: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader of our output went away (`| head`): as a Unix tool does, quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit's flush
+        return 141
     except OSError as exc:
         print(f"stiffmill: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return 2

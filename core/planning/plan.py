@@ -71,8 +71,9 @@ class PlanOptions:
         check_objective(self.objective)
         if self.planner == "trrt" and self.objective != "mechanical-work":
             raise InputError("objective", self.objective, "T-RRT plans with the mechanical work (Eq. 12) only; use --planner dp")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise InputError("seed", self.seed, "must be a whole number >= 0")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < 2 ** 64:
+            raise InputError("seed", self.seed, "must be a whole number 0..2^64 - 1 (OMPL's seed is an unsigned 64-bit "
+                                                "integer)")
         if not (isinstance(self.time_limit_s, (int, float)) and 0 < self.time_limit_s <= 3600):
             raise InputError("time_limit_s", self.time_limit_s, "must be in (0, 3600] s")
         if not (isinstance(self.epsilon, (int, float)) and 0 <= self.epsilon < 1e3):
@@ -373,6 +374,9 @@ def plan_task(task: MillingTask, configuration: int | None = None, options: Plan
     t0 = time.perf_counter()
     space = RmpSpace(task, configuration, options.thresholds)
     prod = task.product
+    if options.planner == "trrt" and not isinstance(prod, ProductModel):  # said before the cost map, not by its child
+        raise InputError("planner", "trrt", "T-RRT plans edge tasks (the paper's); plan a toolpath with the DP "
+                                            "(--planner dp)")
     k_step = prod.default_k_step if options.k_step is None else options.k_step
     exact = options.exact_dalpha_step_deg
     if exact is None and prod.default_exact_dalpha_step_deg is not None:

@@ -89,6 +89,21 @@ def test_nan_in_json_and_broken_json(tmp_path, doc):
         load_task(tmp_path / "missing.json")
 
 
+def test_a_key_given_twice_is_an_error_and_a_byte_order_mark_is_read_past(tmp_path, doc):
+    """json.loads keeps the last of two equal keys silently (a task with "teeth": 4, "teeth": 40 cut at ten
+    times the force): here it is an error at the object's line. A UTF-8 BOM (Windows editors) is no error."""
+    text = json.dumps(doc, indent=1).replace('"teeth": 4,', '"teeth": 4,\n  "teeth": 40,')
+    assert text.count('"teeth"') == 2
+    line = text[:text.index('"teeth"')].rfind("{")
+    with pytest.raises(InputError) as exc:
+        load_task(_write(tmp_path, text))
+    assert str(exc.value) == f"{tmp_path / 'task.json'}:{text.count(chr(10), 0, line) + 1} = 'teeth': is given twice in " \
+                             "the object that starts here: give it once"
+    p = tmp_path / "bom.json"
+    p.write_bytes(b"\xef\xbb\xbf" + json.dumps(doc).encode())
+    assert load_task(p).task.process.cutting.teeth == doc["process"]["teeth"]
+
+
 def test_material_coefficients_and_force_model_in_the_task_file(tmp_path, doc):
     doc["process"]["material"] = {"name": "my steel", "kc1_1_n_mm2": 2000, "mc": 0.25, "radial_ratio": 0.3}
     doc["process"]["force_model"] = "paper"

@@ -254,3 +254,13 @@ def test_a_point_list_without_a_feed_column_takes_the_feed_option(tmp_path):
 def test_a_width_wider_than_the_given_cutter_is_an_error_naming_both_options(rect):
     with pytest.raises(InputError, match=r"^--width-mm = 20: is wider than the cutter, --tool-diameter-mm 8 "):
         load_toolpath_task(rect, _options(width_of_cut_mm=20.0, configuration=2))
+
+
+def test_t_rrt_on_a_toolpath_and_a_seed_beyond_ompls_are_input_errors(rect):
+    """Said before the cost map, as the option's error (not "T-RRT failed: InputError" from its child)."""
+    tf = load_toolpath_task(rect, _options(configuration=2))
+    with pytest.raises(InputError, match=r"^planner = 'trrt': T-RRT plans edge tasks .*--planner dp\)$"):
+        plan_task(tf.task, options=PlanOptions(planner="trrt"))
+    with pytest.raises(InputError, match=r"^seed = 18446744073709551616: must be a whole number 0\.\.2\^64 - 1"):
+        PlanOptions(seed=2 ** 64)
+    assert PlanOptions(seed=2 ** 64 - 1).seed == 2 ** 64 - 1

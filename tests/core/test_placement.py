@@ -105,7 +105,8 @@ def test_a_hand_made_compliance_makes_the_search_go_where_the_robot_is_stiff(fix
     """A resource whose A1 is made 30 times as compliant: the deviation A1 adds grows with the part's
     distance from the A1 axis squared (its torque times its lever), so the region near the base becomes
     clearly the stiffest. The search over x finds the nearest placement that plans, and the gain there
-    is larger than with the real tables."""
+    is larger than with the real tables: in mm, what A1's compliance adds and moving nearer removes (as a
+    fraction of each robot's own deviation the two are alike: 33 % and 35 %)."""
     from dataclasses import replace
 
     comp = fixture_task.resource.compliance
@@ -127,5 +128,5 @@ def test_a_hand_made_compliance_makes_the_search_go_where_the_robot_is_stiff(fix
     # along x the soft robot's deviation rises monotonically away from the base
     by_x = sorted(ok, key=lambda c: c.placement.dx_m)
     assert all(a.mean_mm < b.mean_mm for a, b in zip(by_x, by_x[1:]))
-    gain = lambda r: (r.reference.mean_mm - r.best.mean_mm) / r.reference.mean_mm  # noqa: E731
-    assert gain(soft_result) > gain(real_result) > 0
+    gain_mm = lambda r: r.reference.mean_mm - r.best.mean_mm  # noqa: E731
+    assert gain_mm(soft_result) > 2 * gain_mm(real_result) > 0

@@ -266,3 +266,12 @@ def test_bad_toolpath_options_and_files_are_named_as_the_user_wrote_them(tmp_pat
         r = _run("plan", *args, "--out", str(tmp_path / f"o{i}"))
         assert r.returncode == 2 and said in r.stderr, (args, r.stderr)
         assert "Traceback" not in r.stderr and not (tmp_path / f"o{i}").exists()
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly(square_path):
+    """`stiffmill state ... | head -1`: the closed pipe ends the command (141, as a Unix tool) without an
+    error line of its own."""
+    r = subprocess.run(f"{sys.executable} -m stiffmill.plugin.cli state {square_path} --k 100 --dalpha-deg 30 "
+                       f"| head -1", shell=True, capture_output=True, text=True, timeout=120)
+    assert r.stdout.startswith("state k = 100") and r.stdout.count("\n") == 1
+    assert "error" not in r.stderr and "Broken pipe" not in r.stderr, r.stderr
