@@ -278,7 +278,8 @@ class _Reader:
         try:
             x = float(raw)
         except (TypeError, ValueError):
-            self.fail(a, f"value {raw!r} is not a number")
+            self.fail(a, "value is empty: a number is needed" if raw is None or not str(raw).strip()
+                      else f"value {raw!r} is not a number")
             return None
         if not np.isfinite(x):
             self.fail(a, f"value {raw!r} is not finite")
@@ -423,6 +424,8 @@ def _product(r: _Reader, e: Element, files: dict):
                 f"the tool points upward (world z component {edge.tool_dir[2]:.3g} > 0.1, against gravity: a spindle "
                 f"below the part pointing up) on milling edge {number} of {count}; if that is meant, add the attribute "
                 f"AllowUpwardTool = true to this edge or to the product {e.name!r}"))
+        elif number is not None:  # at the edge's element
+            r.problems.append(r.translate(exc, edges_el[number - 1], {}))
         else:
             r.problems.append(r.translate(exc, e, {"l": r.source(e.attr("EdgeNormalisation"))}
                                           if e.attr("EdgeNormalisation") is not None else {}))

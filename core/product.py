@@ -142,6 +142,7 @@ class ProductModel:
     k values. A tool pointing upward -- ``tool_dir`` with a world z component above 0.1, i.e. against
     gravity, a spindle below the part pointing up -- is refused unless ``allow_upward_tool`` is set on
     the product or on that edge: with the world z up it is almost always a flipped tool axis.
+    The edges form one path: each starts where the one before ends (to 1 nm).
     Errors about one edge name it 1-based (``edge 2 of 4 'B-C'``) and carry ``edge_number`` (1-based).
     """
 
@@ -173,6 +174,15 @@ class ProductModel:
                                  f"the tool points upward (world z component {e.tool_dir[2]:.3g} > {UPWARD_TOOL_Z:g}, "
                                  "against gravity: a spindle below the part pointing up); if that is meant, set "
                                  "allow_upward_tool on the edge or the product")
+                exc.edge_number = i + 1
+                raise exc
+        for i in range(1, len(edges)):  # one path: each edge starts where the last ended
+            gap = float(np.linalg.norm(edges[i].start - edges[i - 1].end))
+            if gap > 1e-6:
+                exc = InputError(f"{edge_label(i, len(edges), edges[i].name)}.start",
+                                 Shown(fmt_vector(edges[i].start * 1e3, "mm")),
+                                 f"is {gap * 1e3:.3f} mm from the end of {edge_label(i - 1, len(edges), edges[i - 1].name)}: "
+                                 "a milling path must be continuous")
                 exc.edge_number = i + 1
                 raise exc
         object.__setattr__(self, "edges", edges)

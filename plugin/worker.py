@@ -51,7 +51,7 @@ def grid_states(task, k_step: float | None, dalpha_step_deg: float) -> int:
         raise InputError("options.k_step", k_step, f"does not divide n*l = {k_max:g} into whole steps")
     if hi > lo and (abs(na - round(na)) > 1e-6 or round(na) < 1):
         raise InputError("options.dalpha_step_deg", dalpha_step_deg,
-                         f"does not divide the delta-alpha range [{float(rad_to_deg(lo)):g}, {float(rad_to_deg(hi)):g}] deg "
+                         f"does not divide the delta-alpha range [{float(rad_to_deg(lo)):.9g}, {float(rad_to_deg(hi)):.9g}] deg "
                          "into whole steps")
     return (int(round(nk)) + 1) * (int(round(na)) + 1)
 

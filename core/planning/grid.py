@@ -111,7 +111,7 @@ def evaluate_grid(space: RmpSpace, k_step: float = 1.0, dalpha_step_deg: float =
     count = (hi - lo) / np.radians(dalpha_step_deg)
     if abs(count - round(count)) > 1e-6 or round(count) < 1:
         raise InputError("dalpha_step_deg", dalpha_step_deg,
-                         f"does not divide the delta-alpha range [{np.degrees(lo):g}, {np.degrees(hi):g}] deg into whole steps")
+                         f"does not divide the delta-alpha range [{np.degrees(lo):.9g}, {np.degrees(hi):.9g}] deg into whole steps")
     na = int(round(count)) + 1
     a = np.linspace(lo, hi, na)
     every = 1

@@ -172,13 +172,6 @@ class RmpSpace:
     thresholds: ValidityThresholds
 
     def __post_init__(self):
-        prod = self.task.product
-        edges = getattr(prod, "edges", ())  # the edge product: its edges must join (a toolpath links them)
-        for m in range(len(edges) - 1):
-            gap = float(np.linalg.norm(edges[m + 1].start - edges[m].end))
-            if gap > 1e-6:
-                raise InputError(f"product.edges[{m + 1}].start", edges[m + 1].start.tolist(),
-                                 f"is {gap * 1e3:.3f} mm from the end of edge {m}: a milling path must be continuous")
         if self.task.process.frame_constraints.dof != 1:
             raise PlanningError("the process fixes delta-alpha (A is not a Range): there is nothing to plan")
 

@@ -104,6 +104,11 @@ def test_a_urdf_whose_bytes_are_not_its_declared_encoding_is_a_clear_error(proje
      "square.aml:12", "EdgeNormalisation = 1e12: outside the plausible range 0.1..10,000"),
     ("square.aml", "<Value>40.2</Value>", "<Value>40200</Value>",
      "square.aml:816", "Mass = 40200 kg: outside the plausible range 0..2000 kg of the tool mass"),
+    ("square.aml", "<Value>1343</Value>", "<Value>1300</Value>",  # A-B ends 43 mm before B-C starts
+     "square.aml:77", "B-C: edge 2 of 4 'B-C'.start = (1343, -43, 99) mm: is 43.000 mm from the end of edge 1 of 4 "
+                      "'A-B': a milling path must be continuous"),
+    ("square.aml", "<Value>1343</Value>", "<Value></Value>",
+     "square.aml:43", "Attribute 'x': value is empty: a number is needed"),
 ])
 def test_absurd_values_are_refused_where_they_were_written(project, tmp_path, file, old, new, at, message):
     aml = _copy(project, tmp_path)

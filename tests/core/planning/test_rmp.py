@@ -93,9 +93,10 @@ def test_unreachable_stretch_is_reported(square):
 
 
 def test_bad_spaces(square):
-    gap = ProductModel((Edge([1.3, 0, 0.1], [1.35, 0, 0.1], [0, 0, -1]), Edge([1.36, 0, 0.1], [1.4, 0, 0.1], [0, 0, -1])))
-    with pytest.raises(InputError, match="continuous"):
-        RmpSpace(replace(square.task, product=gap), 2, ValidityThresholds())
+    with pytest.raises(InputError, match=r"^edge 2 of 2\.start = \(1360, 0, 100\) mm: is 10\.000 mm from the end of "
+                                         r"edge 1 of 2: a milling path must be continuous$") as exc:
+        ProductModel((Edge([1.3, 0, 0.1], [1.35, 0, 0.1], [0, 0, -1]), Edge([1.36, 0, 0.1], [1.4, 0, 0.1], [0, 0, -1])))
+    assert exc.value.edge_number == 2
     fixed = replace(square.task.process, frame_constraints=ProcessFrameConstraints(A=FrameConstraint("A")))
     with pytest.raises(PlanningError, match="nothing to plan"):
         RmpSpace(replace(square.task, process=fixed), 2, ValidityThresholds())
