@@ -90,6 +90,9 @@ def cmd_state(args) -> int:
 
     tf = _load(args.task, args.compliance_units, args)
     cfg = tf.configuration if args.configuration is None else args.configuration
+    lo, hi = (float(x) for x in rad_to_deg(np.array(tf.task.process.frame_constraints.dalpha_bounds)))
+    if not lo - 1e-9 <= args.dalpha_deg <= hi + 1e-9:  # in the option's unit (the core checks in rad)
+        raise InputError("--dalpha-deg", args.dalpha_deg, f"outside the process's delta-alpha range [{lo:.9g}, {hi:.9g}] deg")
     s = state_cost(tf.task, args.k, deg_to_rad(args.dalpha_deg), cfg, parts=True)
     status = StateStatus(int(s.status[0]))
     print(f"state k = {args.k:g}, delta-alpha = {args.dalpha_deg:g} deg, configuration {cfg}: {status.name}")

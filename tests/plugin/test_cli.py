@@ -275,3 +275,9 @@ def test_a_reader_that_goes_away_ends_the_command_quietly(square_path):
                        f"| head -1", shell=True, capture_output=True, text=True, timeout=120)
     assert r.stdout.startswith("state k = 100") and r.stdout.count("\n") == 1
     assert "error" not in r.stderr and "Broken pipe" not in r.stderr, r.stderr
+
+
+def test_state_refuses_a_delta_alpha_outside_the_range_in_degrees(square_path):
+    r = _run("state", str(square_path), "--k", "100", "--dalpha-deg", "400")
+    assert r.returncode == 2 and r.stderr.strip() == ("stiffmill: error: --dalpha-deg = 400.0: outside the process's "
+                                                      "delta-alpha range [-180, 180] deg")
