@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stiffmill.core._checks import Shown
 from stiffmill.core.collision import Box
 from stiffmill.core.errors import InputError
 from stiffmill.core.force import MATERIAL_COEFFICIENTS, CuttingParameters, Material, material, material_with
@@ -226,6 +227,10 @@ def _constraint(axis: str, doc: _Doc) -> FrameConstraint:
     value = float(conv(doc.number(f"value_{unit}", 0.0)))
     lo = None if doc.get(f"min_{unit}", None) is None else doc.number(f"min_{unit}")
     hi = None if doc.get(f"max_{unit}", None) is None else doc.number(f"max_{unit}")
+    if kind == "Range" and (lo is None or hi is None):
+        given = [k for k in doc.data if k not in ("type", f"min_{unit}", f"max_{unit}", "comment", "description")]
+        raise InputError(doc.field(), Shown(json.dumps(doc.data)), f"a Range needs min_{unit} and max_{unit} ({unit})"
+                         + (f"; {', '.join(given)} {'is' if len(given) == 1 else 'are'} no key of it" if given else ""))
     if kind == "Range" and lo is not None and hi is not None:  # said in the file's unit, not the core's
         if lo > hi:
             raise InputError(doc.field(f"min_{unit}"), doc.get(f"min_{unit}"),
@@ -241,8 +246,8 @@ def _constraint(axis: str, doc: _Doc) -> FrameConstraint:
             raise
         key = {"type": "type", "value": f"value_{unit}", "min": f"min_{unit}", "max": f"max_{unit}"}.get(
             exc.field.rsplit(".", 1)[-1])
-        if key is None:
-            raise InputError(doc.field(), exc.value, exc.problem) from None
+        if key is None:  # about the constraint as a whole: shown as written, not in the core's SI
+            raise InputError(doc.field(), Shown(json.dumps(doc.data)), exc.problem) from None
         raise doc.error(key, exc) from None
 
 
@@ -355,6 +360,9 @@ def _product(prod: _Doc) -> tuple[ProductModel, Box | None]:
             raise prod.error(exc.field.rsplit(".", 1)[-1], exc) from None
         d = prod.child(prod.get("edges")[number - 1], f"{prod.path}.edges[{number - 1}]")
         e = edges[number - 1]
+        if exc.field.endswith(".start"):  # the edge does not start where the one before ended
+            raise InputError(d.field("start_mm", edge_label(number - 1, len(edges), e.name)), d.get("start_mm"),
+                             exc.problem) from None
         raise InputError(d.field("tool_dir", edge_label(number - 1, len(edges), e.name)), d.get("tool_dir"),
                          f"the tool points upward (world z component {e.tool_dir[2]:.3g} > 0.1, against gravity: a "
                          "spindle below the part pointing up); if that is meant, set \"allow_upward_tool\": true on "
@@ -410,7 +418,7 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
             axis = exc.field.rsplit(".", 1)[-1]
             if exc.field.startswith(source) or axis not in fc:
                 raise
-            raise InputError(fc_doc.field(axis), exc.value, exc.problem) from None
+            raise InputError(fc_doc.field(axis), Shown(json.dumps(fc[axis])), exc.problem) from None  # as written
         mat = _material(proc, source)
         try:
             process = ProcessModel(cutting, mat, constraints, tuple(proc.vector("force_direction", [-1.0, 0.0, 0.0])),

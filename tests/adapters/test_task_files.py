@@ -191,6 +191,16 @@ def _line_of(path, needle, nth=1):
     (lambda d: d["product"].__setitem__("l", 1e12), "product.l", '"l"', "outside the plausible range 0.1..10,000"),
     (lambda d: d["process"]["frame_constraints"]["A"].__setitem__("min_deg", 200),
      "process.frame_constraints.A.min_deg", '"min_deg"', "= 200: is greater than max_deg = 180"),
+    (lambda d: d["process"]["frame_constraints"].__setitem__("A", {"type": "Range", "min_rad": -3, "max_rad": 3}),
+     "process.frame_constraints.A", '"A"',
+     '= {"type": "Range", "min_rad": -3, "max_rad": 3}: a Range needs min_deg and max_deg (deg); min_rad, max_rad '
+     'are no key of it'),
+    (lambda d: d["process"]["frame_constraints"].__setitem__("B", {"type": "Range", "min_deg": -10, "max_deg": 10}),
+     "process.frame_constraints.B", '"B"',
+     '= {"type": "Range", "min_deg": -10, "max_deg": 10}: only the rotation about the tool axis (A) can be a free'),
+    (lambda d: d["product"]["edges"][1].__setitem__("start_mm", [1300, -43, 99]),
+     "product.edges[1].start_mm (edge 2 of 4 'B-C')", '"start_mm"',
+     "= [1300, -43, 99]: is 43.000 mm from the end of edge 1 of 4 'A-B': a milling path must be continuous"),
 ])
 def test_errors_name_the_line_the_key_and_the_value_as_written(tmp_path, doc, mutate, key, needle, message):
     mutate(doc)
@@ -198,7 +208,7 @@ def test_errors_name_the_line_the_key_and_the_value_as_written(tmp_path, doc, mu
     p.write_text(json.dumps(doc, indent=2))
     with pytest.raises(InputError) as exc:
         load_task(p)
-    nth = 2 if "edges[1].tool_dir" in key else 1
+    nth = 2 if "edges[1].tool_dir" in key or "edges[1].start_mm" in key else 1
     line = _line_of(p, needle, nth) - (1 if key.endswith("length") else 0)  # an edge as a whole: its "{" line
     assert str(exc.value).startswith(f"{p}:{line}: {key} "), str(exc.value)
     assert message in str(exc.value)
