@@ -8,6 +8,7 @@ request; every request has a timeout.
 from __future__ import annotations
 
 import json
+import math
 import threading
 import time
 import uuid
@@ -87,11 +88,11 @@ class PlannerClient:
         """
         import zenoh
 
+        if not (isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s) and timeout_s > 0):
+            raise ValueError(f"timeout_s = {timeout_s!r}: must be a finite number of seconds > 0")
         rid = request_id or uuid.uuid4().hex
-        # the service stops at the same deadline (a client that gave up leaves no work behind)
         o = dict(options or {})
-        o.setdefault("timeout_s", min(float(timeout_s), 3600.0))
-        att = json.dumps({"request_id": rid, "options": o}).encode()
+        service_limit_s = float(o.get("timeout_s", 3600.0))  # the caller's own limit for the service, if any
         sub = None
         if progress is not None:
             sub = self.session.declare_subscriber(f"{self.keys['progress']}/{rid}",
@@ -99,18 +100,29 @@ class PlannerClient:
         tried: set = set()
         deadline = time.monotonic() + timeout_s
         vanished, busy = 0, None
+
+        def timed_out():
+            said = f"; {busy.message}" if busy is not None else ""
+            return ServiceError("TIMEOUT", f"no reply within {timeout_s:g} s{said}", {"request_id": rid})
+
         try:
             while True:
                 wid = self._pick(tried)
                 if wid is None and tried:  # every worker tried
                     raise busy or ServiceError("INTERNAL", f"no worker answered after {len(tried)} tries",
                                                {"request_id": rid})
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise timed_out()
+                # the service stops at this client's deadline (a client that gave up leaves no work behind):
+                # each try sends the time that is left, not the whole timeout again
+                att = json.dumps({"request_id": rid,
+                                  "options": {**o, "timeout_s": max(round(min(remaining, service_limit_s, 3600.0), 3), 0.001)}}).encode()
                 key = f"{self.keys['worker']}/{wid}/plan" if wid else self.keys["plan"]
                 if wid:
                     with self._lock:
                         self._workers[wid] = self._workers.get(wid, 0) + 1
                     tried.add(wid)
-                remaining = max(deadline - time.monotonic(), 0.1)
                 try:
                     replies = list(self.session.get(key, payload=payload, encoding=zenoh.Encoding(encoding),
                                                     attachment=att, timeout=remaining))
@@ -127,14 +139,15 @@ class PlannerClient:
                         return (json.loads(body) if decode else body), meta
                     error = _error_reply(r.err.payload.to_bytes(), rid)
                     break
-                if time.monotonic() >= deadline and (error is None or error.code == "INTERNAL"):
-                    # Zenoh's own "Timeout" error reply, or none at all
-                    raise ServiceError("TIMEOUT", f"no reply within {timeout_s:g} s", {"request_id": rid})
+                if error is not None and error.code == "INTERNAL" and error.message.strip() == "Timeout":
+                    raise timed_out()  # Zenoh's own reply when the query's timeout ran out
                 if error is not None and error.code == "BUSY" and wid is not None:
                     busy = error  # this worker's queue is full: another may have room
                     continue
                 if error is not None:
                     raise error
+                if time.monotonic() >= deadline:
+                    raise timed_out()  # no reply at all before the deadline
                 # no reply at all: the worker vanished mid-request; try another one
                 vanished += 1
                 if vanished > retries or wid is None:

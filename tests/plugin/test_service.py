@@ -427,6 +427,46 @@ def test_a_full_worker_sends_the_client_on_to_one_with_room_and_a_client_that_gi
         assert svc.stop() == 0
 
 
+def test_a_client_that_gets_no_reply_sends_its_deadline_times_out_and_cancels():
+    """A service that holds the query and never answers (a real Zenoh peer on loopback): the client sends
+    its own timeout as options.timeout_s (the service stops there too), answers TIMEOUT at it (not Zenoh's
+    'Timeout' as INTERNAL) and cancels the request; a timeout that is no time > 0 is the caller's error."""
+    import zenoh
+
+    from stiffmill.plugin.protocol import keys
+
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    k = keys()
+    held, cancels = [], []
+    with zenoh.open(zenoh_config("peer", [endpoint], [])) as hub:
+        qa = hub.declare_queryable(k["plan"], held.append)
+        sub = hub.declare_subscriber(f"{k['cancel']}/*", lambda s: cancels.append(str(s.key_expr)))
+        client = PlannerClient(zenoh_config("client", [], [endpoint]), discovery_s=0.5)
+        try:
+            for bad in (0, -1.0, float("nan"), float("inf")):
+                with pytest.raises(ValueError, match="timeout_s = .*: must be a finite number of seconds > 0"):
+                    client.request(TASK.read_bytes(), ENCODING_JSON, {}, timeout_s=bad)
+            t0 = time.monotonic()
+            with pytest.raises(ServiceError) as exc:
+                client.request(TASK.read_bytes(), ENCODING_JSON, {"dalpha_step_deg": 5}, timeout_s=0.8,
+                               request_id="held-1")
+            waited = time.monotonic() - t0
+            assert exc.value.code == "TIMEOUT" and "no reply within 0.8 s" in exc.value.message
+            assert 0.7 < waited < 10
+            deadline = time.monotonic() + 10
+            while not cancels and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert cancels == [f"{k['cancel']}/held-1"]
+            sent = json.loads(held[0].attachment.to_bytes())
+            assert sent["request_id"] == "held-1" and sent["options"]["dalpha_step_deg"] == 5
+            assert 0.5 < sent["options"]["timeout_s"] <= 0.8
+        finally:
+            client.close()
+            sub.undeclare()
+            qa.undeclare()
+            held.clear()
+
+
 def test_a_request_id_already_in_use_is_refused(single):
     seen = []
     t, result = _start_long(single.client, "dup-1", seen, LONG5)
