@@ -87,13 +87,22 @@ def cmd_demo(args) -> int:
 def cmd_state(args) -> int:
     from stiffmill.adapters.units import deg_to_rad, m_to_mm, rad_to_deg
     from stiffmill.core.cost import StateStatus, state_cost
+    from stiffmill.core.path_product import PathProduct
 
     tf = _load(args.task, args.compliance_units, args)
     cfg = tf.configuration if args.configuration is None else args.configuration
     lo, hi = (float(x) for x in rad_to_deg(np.array(tf.task.process.frame_constraints.dalpha_bounds)))
+    k_max = tf.task.product.k_max
+    if not (np.isfinite(args.k) and 0 <= args.k <= k_max):  # k is the option's own unit: the product DoF
+        raise InputError("--k", args.k, f"outside the product's k range [0, {k_max:g}]"
+                         + (" mm of path length" if isinstance(tf.task.product, PathProduct) else ""))
+    if not np.isfinite(args.dalpha_deg):
+        raise InputError("--dalpha-deg", args.dalpha_deg, "must be a number of degrees")
     if not lo - 1e-9 <= args.dalpha_deg <= hi + 1e-9:  # in the option's unit (the core checks in rad)
         raise InputError("--dalpha-deg", args.dalpha_deg, f"outside the process's delta-alpha range [{lo:.9g}, {hi:.9g}] deg")
-    s = state_cost(tf.task, args.k, deg_to_rad(args.dalpha_deg), cfg, parts=True)
+    # an end of the range as printed (180 for pi) is that end, not a hair beyond it in radians
+    dalpha = float(np.clip(deg_to_rad(args.dalpha_deg), *tf.task.process.frame_constraints.dalpha_bounds))
+    s = state_cost(tf.task, args.k, dalpha, cfg, parts=True)
     status = StateStatus(int(s.status[0]))
     print(f"state k = {args.k:g}, delta-alpha = {args.dalpha_deg:g} deg, configuration {cfg}: {status.name}")
     if status is StateStatus.VALID:
@@ -314,6 +323,8 @@ def cmd_request(args) -> int:
     from stiffmill.plugin.protocol import ServiceError
     from stiffmill.plugin.zconfig import DEFAULT_ENDPOINT, zenoh_config
 
+    if not (np.isfinite(args.timeout) and args.timeout > 0):
+        raise InputError("--timeout", args.timeout, "must be a number of seconds > 0")
     # client mode: it reaches the workers whether it connects to a service directly or through a router
     cfg = zenoh_config("client", [], args.connect or ([] if args.config else [DEFAULT_ENDPOINT]), args.config)
     options = {"planner": args.planner, "seed": args.seed, "time_limit_s": args.time_limit}
@@ -642,7 +653,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        rc = args.func(args)
+        sys.stdout.flush()  # a block-buffered stdout's last write fails here, not after main() returned
+        return rc
     except StiffmillError as exc:
         print(f"stiffmill: error: {exc}", file=sys.stderr)
         return 2

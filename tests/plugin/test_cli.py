@@ -1,6 +1,7 @@
 """The command line as a user runs it: a real process."""
 from __future__ import annotations
 
+import os
 import shutil
 import socket
 import subprocess
@@ -270,14 +271,38 @@ def test_bad_toolpath_options_and_files_are_named_as_the_user_wrote_them(tmp_pat
 
 def test_a_reader_that_goes_away_ends_the_command_quietly(square_path):
     """`stiffmill state ... | head -1`: the closed pipe ends the command (141, as a Unix tool) without an
-    error line of its own."""
-    r = subprocess.run(f"{sys.executable} -m stiffmill.plugin.cli state {square_path} --k 100 --dalpha-deg 30 "
-                       f"| head -1", shell=True, capture_output=True, text=True, timeout=120)
+    error line of its own, whether stdout is line-buffered or (as without PYTHONUNBUFFERED into a pipe)
+    block-buffered, where the failing write is the last flush."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    cmd = f"{sys.executable} -m stiffmill.plugin.cli state {square_path} --k 100 --dalpha-deg 30"
+    r = subprocess.run(f"{cmd} | head -1", shell=True, capture_output=True, text=True, timeout=120, env=env)
     assert r.stdout.startswith("state k = 100") and r.stdout.count("\n") == 1
     assert "error" not in r.stderr and "Broken pipe" not in r.stderr, r.stderr
+    for unbuffered in ("", "1"):  # `| true` reads nothing: every write of ours meets a closed pipe
+        r = subprocess.run(f"{cmd} | true; echo rc=${{PIPESTATUS[0]}}", shell=True, executable="/bin/bash",
+                           capture_output=True, text=True, timeout=120, env={**env, "PYTHONUNBUFFERED": unbuffered})
+        assert r.stdout.strip() == "rc=141" and r.stderr == "", (unbuffered, r.stdout, r.stderr)
 
 
 def test_state_refuses_a_delta_alpha_outside_the_range_in_degrees(square_path):
     r = _run("state", str(square_path), "--k", "100", "--dalpha-deg", "400")
     assert r.returncode == 2 and r.stderr.strip() == ("stiffmill: error: --dalpha-deg = 400.0: outside the process's "
                                                       "delta-alpha range [-180, 180] deg")
+    for option, value, said in (("--dalpha-deg", "nan", "must be a number of degrees"),
+                                ("--k", "1e9", "outside the product's k range [0, 400]"),
+                                ("--k", "nan", "outside the product's k range [0, 400]")):
+        args = {"--k": "100", "--dalpha-deg": "30", option: value}
+        r = _run("state", str(square_path), *[x for kv in args.items() for x in kv])
+        assert r.returncode == 2 and r.stderr.strip() == f"stiffmill: error: {option} = {float(value)}: {said}"
+    # the end of the range as written (180 deg, pi printed to 9 digits) is that end, a hair over it too
+    r = _run("state", str(square_path), "--k", "100", "--dalpha-deg", "180.0000000005")
+    assert r.returncode == 0 and r.stdout.startswith("state k = 100, delta-alpha = 180 deg"), r.stderr
+
+
+def test_request_refuses_a_timeout_that_is_no_time_before_it_connects(square_path, tmp_path):
+    for bad in ("0", "-5", "nan"):
+        r = _run("request", str(square_path), "--connect", "tcp/127.0.0.1:9", "--timeout", bad, "--out",
+                 str(tmp_path / "out"))
+        assert not (tmp_path / "out").exists()
+        assert r.returncode == 2 and r.stderr.startswith(f"stiffmill: error: --timeout = {float(bad)}: must be a "
+                                                         "number of seconds > 0"), r.stderr
