@@ -5,7 +5,6 @@ Every error names the file and the field.
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +15,7 @@ from stiffmill.core.errors import InputError
 from stiffmill.core.resource import Counterbalance, Resource
 from stiffmill.core.robot import LinkMasses, OpwParameters, Robot, Tool, kinematics_from_urdf
 
+from .json_text import json_file_text, parse_task_text
 from .units import deg_to_rad, mm_to_m, pose_from_xyz_mm_rpy_deg
 
 __all__ = ["ROBOTS_DIR", "bundled_robots", "load_robot", "load_tool", "load_compliance", "load_counterbalance", "load_resource",
@@ -42,12 +42,9 @@ def _robot_dir(robot: str | Path) -> Path:
 def read_resource_json(robot: str | Path) -> tuple[Path, dict]:
     """(path, parsed resource.json) of a robot folder or bundled robot name."""
     path = _robot_dir(robot) / "resource.json"
-    try:
-        return path, json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError("resource.robot", str(robot), f"has no {path.name}") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}", f"line {exc.lineno}", f"is not valid JSON: {exc.msg}") from None
+    if not path.is_file():
+        raise InputError("resource.robot", str(robot), f"has no {path.name}")
+    return path, parse_task_text(json_file_text(path), str(path))
 
 
 def _field(doc: dict, key: str, where: str):

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import difflib
 import json
-import json.decoder
-import json.scanner
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -28,6 +26,7 @@ from stiffmill.core.process import AXES, FrameConstraint, ProcessFrameConstraint
 from stiffmill.core.product import Edge, ProductModel, Workpiece, edge_label
 from stiffmill.core.task import MillingTask
 
+from .json_text import json_file_text, line_of, parse_task_json, parse_task_text, task_text  # noqa: F401 (API)
 from .resource_files import load_resource
 from .stl import box_mesh
 from .units import deg_to_rad, mm_to_m, pose_from_xyz_mm_rpy_deg
@@ -64,72 +63,6 @@ class LoadedTask:
         return self.task.configuration
 
 
-# ---- JSON with positions -------------------------------------------------------------------------
-
-class _Obj(dict):
-    """A JSON object that remembers where it was in the text (for line numbers in messages)."""
-
-    __slots__ = ("text", "start", "end")
-
-
-class DuplicateKeyError(ValueError):
-    """A key given twice in one JSON object (``key``; ``lineno``: the line where the object starts)."""
-
-    def __init__(self, key: str, lineno: int):
-        super().__init__(f"duplicate key {key!r}")
-        self.key, self.lineno = key, lineno
-
-
-def parse_task_json(text: str):
-    """``json.loads`` whose objects also know their place in ``text`` (for line numbers in messages)."""
-    dec = json.JSONDecoder()
-
-    def parse_object(s_and_end, strict, scan_once, object_hook, object_pairs_hook, memo=None,
-                     _w=json.decoder.WHITESPACE.match):
-        s, start = s_and_end
-        pairs, end = json.decoder.JSONObject(s_and_end, strict, scan_once, object_hook, list, memo, _w)
-        obj = dict(pairs)
-        if len(obj) != len(pairs):  # json.loads keeps the last silently: which one was meant?
-            seen: set = set()
-            key = next(k for k, _ in pairs if k in seen or seen.add(k))
-            raise DuplicateKeyError(key, s.count("\n", 0, start) + 1)
-        out = _Obj(obj)
-        out.text, out.start, out.end = s, start - 1, end
-        return out, end
-
-    dec.parse_object = parse_object
-    dec.scan_once = json.scanner.py_make_scanner(dec)
-    return dec.decode(text)
-
-
-def _line_of(obj, key: str | None = None) -> int | None:
-    """Line of ``obj`` (an object read by :func:`parse_task_json`), or of its member ``key``."""
-    if not isinstance(obj, _Obj):
-        return None
-    s, i, end = obj.text, obj.start, obj.end
-    pos = i
-    if key is not None:
-        depth, j, found = 0, i, None
-        while j < end:  # find the member at depth 1, skipping strings and nested values
-            c = s[j]
-            if c == '"':
-                k = j + 1
-                while k < end and s[k] != '"':
-                    k += 2 if s[k] == "\\" else 1
-                if depth == 1 and s[j + 1:k] == key and s[k + 1:k + 32].lstrip().startswith(":"):
-                    found = j
-                    break
-                j = k + 1
-                continue
-            if c in "{[":
-                depth += 1
-            elif c in "}]":
-                depth -= 1
-            j += 1
-        pos = found if found is not None else i
-    return s.count("\n", 0, pos) + 1
-
-
 _NOTE_KEYS = ("comment", "description")  # free text for people, allowed in any object of a task
 
 
@@ -157,7 +90,7 @@ class _Doc:
 
     def field(self, key: str | None = None, label: str = "", obj=None) -> str:
         """``file:line: path.key`` of a member (or of this object), as messages name it."""
-        line = _line_of(self.data if obj is None and hasattr(self, "data") else obj, key)
+        line = line_of(self.data if obj is None and hasattr(self, "data") else obj, key)
         name = ".".join(p for p in (self.path, key) if p) or "(task)"
         return f"{self.source}" + (f":{line}" if line else "") + f": {name}" + (f" ({label})" if label else "")
 
@@ -171,7 +104,7 @@ class _Doc:
             if default is ...:
                 typo = self._misspelt(key)
                 if typo is not None:  # at the line of the misspelt key
-                    line = _line_of(self.data, typo)
+                    line = line_of(self.data, typo)
                     name = ".".join(p for p in (self.path, key) if p)
                     raise InputError(f"{self.source}" + (f":{line}" if line else "") + f": {name}", InputError.NO_VALUE,
                                      f"is missing; the task has {typo!r} here: did you mean {key!r}?")
@@ -228,8 +161,9 @@ def _constraint(axis: str, doc: _Doc) -> FrameConstraint:
     lo = None if doc.get(f"min_{unit}", None) is None else doc.number(f"min_{unit}")
     hi = None if doc.get(f"max_{unit}", None) is None else doc.number(f"max_{unit}")
     if kind == "Range" and (lo is None or hi is None):
-        given = [k for k in doc.data if k not in ("type", f"min_{unit}", f"max_{unit}", "comment", "description")]
-        raise InputError(doc.field(), Shown(json.dumps(doc.data)), f"a Range needs min_{unit} and max_{unit} ({unit})"
+        known = ("type", f"value_{unit}", f"min_{unit}", f"max_{unit}", "comment", "description")
+        given = [k for k in doc.data if k not in known]
+        raise InputError(doc.field(), Shown(json.dumps(doc.data, ensure_ascii=False)), f"a Range needs min_{unit} and max_{unit} ({unit})"
                          + (f"; {', '.join(given)} {'is' if len(given) == 1 else 'are'} no key of it" if given else ""))
     if kind == "Range" and lo is not None and hi is not None:  # said in the file's unit, not the core's
         if lo > hi:
@@ -247,7 +181,7 @@ def _constraint(axis: str, doc: _Doc) -> FrameConstraint:
         key = {"type": "type", "value": f"value_{unit}", "min": f"min_{unit}", "max": f"max_{unit}"}.get(
             exc.field.rsplit(".", 1)[-1])
         if key is None:  # about the constraint as a whole: shown as written, not in the core's SI
-            raise InputError(doc.field(), Shown(json.dumps(doc.data)), exc.problem) from None
+            raise InputError(doc.field(), Shown(json.dumps(doc.data, ensure_ascii=False)), exc.problem) from None
         raise doc.error(key, exc) from None
 
 
@@ -418,7 +352,7 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
             axis = exc.field.rsplit(".", 1)[-1]
             if exc.field.startswith(source) or axis not in fc:
                 raise
-            raise InputError(fc_doc.field(axis), Shown(json.dumps(fc[axis])), exc.problem) from None  # as written
+            raise InputError(fc_doc.field(axis), Shown(json.dumps(fc[axis], ensure_ascii=False)), exc.problem) from None  # as written
         mat = _material(proc, source)
         try:
             process = ProcessModel(cutting, mat, constraints, tuple(proc.vector("force_direction", [-1.0, 0.0, 0.0])),
@@ -477,44 +411,9 @@ def task_from_dict(data: dict, source: str = "<task>", base_dir: Path | None = N
         raise InputError(f"{source}: {exc.field}", exc.value, exc.problem) from None
 
 
-def parse_task_text(text: str, source: str = "<task>"):
-    """The JSON document of a task's text (objects that know their lines); a syntax error is an
-    :class:`InputError` naming ``source`` and the line."""
-    try:
-        return parse_task_json(text)
-    except DuplicateKeyError as exc:
-        raise InputError(f"{source}:{exc.lineno}", exc.key, "is given twice in the object that starts here: give "
-                                                             "it once") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{source}:{exc.lineno}", InputError.NO_VALUE,
-                         f"is not valid JSON at column {exc.colno}: {exc.msg}") from None
-    except (RecursionError, ValueError):  # nested too deeply, a number of too many digits
-        raise InputError(source, InputError.NO_VALUE, "is not valid JSON: nested too deeply or a number too long") from None
-
-
-def task_text(data: bytes, source: str) -> str:
-    """A JSON task's bytes as text (UTF-8, as JSON files are; a byte order mark before it is read past, as
-    RFC 8259 allows and Windows editors write)."""
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise InputError(source, InputError.NO_VALUE, f"is not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at "
-                                                      f"offset {exc.start}); JSON files are UTF-8") from None
-
-
 def task_from_text(text: str, source: str = "<task>", base_dir: Path | None = None) -> LoadedTask:
     """A task from ``stiffmill.task/1`` JSON text; errors name ``source``, the line and the field."""
     return task_from_dict(parse_task_text(text, source), source, base_dir)
-
-
-def json_file_text(path: str | Path) -> str:
-    """The text of a JSON file (UTF-8); a file that cannot be read or decoded is an InputError naming it."""
-    p = Path(path)
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise InputError(str(p), InputError.NO_VALUE, f"cannot be read: {exc.strerror}") from None
-    return task_text(data, str(p))
 
 
 def load_task(path: str | Path) -> LoadedTask:

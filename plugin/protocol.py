@@ -75,12 +75,26 @@ def _no_constant(name: str):
     raise ValueError(f"{name} is not a JSON number")
 
 
+class _KeyTwice(ValueError):
+    pass
+
+
+def _once_each(pairs: list) -> dict:
+    obj = dict(pairs)
+    if len(obj) != len(pairs):
+        seen: set = set()
+        raise _KeyTwice(next(k for k, _ in pairs if k in seen or seen.add(k)))
+    return obj
+
+
 def parse_meta(attachment: bytes | None, fallback_id: str) -> RequestMeta:
     """Validate the attachment against the request schema; a violation is a BAD_REQUEST naming the field."""
     if not attachment:
         return RequestMeta(fallback_id)
     try:
-        doc = json.loads(attachment, parse_constant=_no_constant)
+        doc = json.loads(attachment, parse_constant=_no_constant, object_pairs_hook=_once_each)
+    except _KeyTwice as exc:  # json.loads would keep the last silently: which one was meant?
+        raise ServiceError("BAD_REQUEST", f"attachment: the key {exc.args[0]!r} is given twice in one object") from None
     except (ValueError, RecursionError) as exc:  # JSONDecodeError, UnicodeDecodeError, too many digits
         raise ServiceError("BAD_REQUEST", f"the attachment is not JSON: {exc}") from None
     errors = sorted(_validator().iter_errors(doc), key=lambda e: list(e.path))

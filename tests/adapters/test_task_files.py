@@ -2,11 +2,12 @@
 from __future__ import annotations
 
 import json
+import shutil
 
 import numpy as np
 import pytest
 
-from stiffmill.adapters.resource_files import bundled_robots, load_resource, load_tool
+from stiffmill.adapters.resource_files import ROBOTS_DIR, bundled_robots, load_resource, load_tool
 from stiffmill.adapters.task_files import load_task
 from stiffmill.core.errors import InputError
 
@@ -91,17 +92,33 @@ def test_nan_in_json_and_broken_json(tmp_path, doc):
 
 def test_a_key_given_twice_is_an_error_and_a_byte_order_mark_is_read_past(tmp_path, doc):
     """json.loads keeps the last of two equal keys silently (a task with "teeth": 4, "teeth": 40 cut at ten
-    times the force): here it is an error at the object's line. A UTF-8 BOM (Windows editors) is no error."""
+    times the force): here it is an error at the line of the second. A UTF-8 BOM (Windows editors) is no
+    error. The same holds for a robot folder's resource.json."""
     text = json.dumps(doc, indent=1).replace('"teeth": 4,', '"teeth": 4,\n  "teeth": 40,')
     assert text.count('"teeth"') == 2
-    line = text[:text.index('"teeth"')].rfind("{")
+    second = text.index('"teeth": 40')
     with pytest.raises(InputError) as exc:
         load_task(_write(tmp_path, text))
-    assert str(exc.value) == f"{tmp_path / 'task.json'}:{text.count(chr(10), 0, line) + 1} = 'teeth': is given twice in " \
-                             "the object that starts here: give it once"
+    assert str(exc.value) == f"{tmp_path / 'task.json'}:{text.count(chr(10), 0, second) + 1} = 'teeth': is given a " \
+                             "second time in its object: give it once"
+    top = json.dumps(doc, indent=1).rstrip()[:-1] + ',\n "schema": "stiffmill.task/1"\n}'  # the top object's key, on its last line
+    with pytest.raises(InputError) as exc:
+        load_task(_write(tmp_path, top))
+    assert str(exc.value).startswith(f"{tmp_path / 'task.json'}:{top.count(chr(10))} = 'schema': ")
     p = tmp_path / "bom.json"
     p.write_bytes(b"\xef\xbb\xbf" + json.dumps(doc).encode())
     assert load_task(p).task.process.cutting.teeth == doc["process"]["teeth"]
+    robot = tmp_path / "robot"
+    shutil.copytree(ROBOTS_DIR / "kuka_kr270_r2700_ultra", robot)
+    res = (robot / "resource.json").read_bytes()
+    (robot / "resource.json").write_bytes(b"\xef\xbb\xbf" + res)
+    assert load_resource(robot).robot.name == load_resource("kuka_kr270_r2700_ultra").robot.name
+    twice = res.decode().replace('"name":', '"name": "x", "name":', 1)
+    (robot / "resource.json").write_text(twice)
+    with pytest.raises(InputError) as exc:
+        load_resource(robot)
+    line = twice[:twice.index('"name": "x"')].count("\n") + 1
+    assert str(exc.value).startswith(f"{robot / 'resource.json'}:{line} = 'name': is given a second time in its object")
 
 
 def test_material_coefficients_and_force_model_in_the_task_file(tmp_path, doc):
@@ -213,6 +230,14 @@ def test_errors_name_the_line_the_key_and_the_value_as_written(tmp_path, doc, mu
     assert str(exc.value).startswith(f"{p}:{line}: {key} "), str(exc.value)
     assert message in str(exc.value)
     assert "array(" not in str(exc.value) and "_m =" not in str(exc.value)
+
+
+def test_a_range_without_an_end_names_what_it_lacks_not_its_valid_keys(tmp_path, doc):
+    doc["process"]["frame_constraints"]["A"] = {"type": "Range", "value_deg": 0, "min_deg": -90, "comment": "ñ"}
+    with pytest.raises(InputError) as exc:
+        load_task(_write(tmp_path, doc))
+    assert str(exc.value).endswith('A = {"type": "Range", "value_deg": 0, "min_deg": -90, "comment": "ñ"}: a Range '
+                                   'needs min_deg and max_deg (deg)'), str(exc.value)
 
 
 def test_an_upward_tool_is_accepted_when_the_file_allows_it(tmp_path, doc):
