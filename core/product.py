@@ -142,7 +142,7 @@ class ProductModel:
     k values. A tool pointing upward -- ``tool_dir`` with a world z component above 0.1, i.e. against
     gravity, a spindle below the part pointing up -- is refused unless ``allow_upward_tool`` is set on
     the product or on that edge: with the world z up it is almost always a flipped tool axis.
-    The edges form one path: each starts where the one before ends (to 1 nm).
+    The edges form one path: each starts where the one before ends (to 1 µm).
     Errors about one edge name it 1-based (``edge 2 of 4 'B-C'``) and carry ``edge_number`` (1-based).
     """
 

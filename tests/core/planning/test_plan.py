@@ -64,9 +64,14 @@ def test_a_free_end_plan_is_never_worse_than_the_best_constant_heading_by_its_ow
     c = plan.baselines["constant_heading"]
     mine, theirs = ((plan.path.max_deviation_mm, c.max_deviation_mm) if objective == "max" else
                     (plan.path.mean_deviation_mm, c.mean_deviation_mm))
+    steps = np.abs(np.diff(np.unwrap(plan.path.dalpha)))
+    at_stop = np.diff(plan.path.k) == 0
+    assert at_stop.any() and np.degrees(steps[at_stop]).max() <= 2.0 + 1e-9
+    # each stop's whole turn is at most half a turn (the long way around was 394 deg in 2 deg steps)
+    stop_of = plan.path.k[:-1][at_stop]
+    per_stop = np.bincount(np.unique(stop_of, return_inverse=True)[1], weights=steps[at_stop])
+    assert np.degrees(per_stop).max() <= 180.0 + 1e-9, np.degrees(per_stop)
     assert plan.path.valid and mine <= theirs + 1e-9, (mine, theirs)
-    turns = np.abs(np.diff(np.unwrap(plan.path.dalpha)))[np.diff(plan.path.k) == 0]
-    assert turns.size and np.degrees(turns).max() <= 2.0 + 1e-9
 
 
 def test_without_corner_stops_the_baseline_fails_at_the_corners(square):
