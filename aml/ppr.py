@@ -976,7 +976,7 @@ def import_aml(path: str | Path, data: bytes | None = None) -> LoadedTask:
     from .toolpath_project import toolpath_product, toolpath_refs
 
     if toolpath_refs(doc, product_el):  # a CAM toolpath instead of milling edges
-        product, mat, stated = toolpath_product(r, product_el, files)
+        product, mat, stated = toolpath_product(r, product_el, files, process_el)
     else:
         product, mat = _product(r, product_el, files)
     process = _process(r, process_el, mat, files, stated) if not r.problems else None

@@ -17,8 +17,8 @@
     z > 0.1, is refused without it: usually a Frame turned the wrong way).
 
   The Process is read as for edges (:func:`stiffmill.aml.ppr._process`), except that the feed is the
-  toolpath's -- each operation's programmed feed over most of its cut length, with its own cutter and
-  spindle where the Process does not give them (:func:`~stiffmill.adapters.toolpath_task.operation_processes`,
+  toolpath's -- each operation's programmed feed over most of its cut length (a CSV point list without a feed
+  column moves at the Process's ``FeedRate``), with its own cutter and spindle where the Process does not give them (:func:`~stiffmill.adapters.toolpath_task.operation_processes`,
   as for a toolpath on the command line) -- and that ``SpindleSpeed``,
   ``ToolDiameter`` and ``SpindleDirection`` may be left to the toolpath (SPINDL, TLDATA/CUTTER, S/T/M03
   words); given, the Process's win, with a warning where they differ. A product has milling edges or a
@@ -71,10 +71,13 @@ def _where(x) -> str:
     return f"{x.name!r} at line {x.line}"
 
 
-def toolpath_product(r: _Reader, e: Element, files: dict):
+def toolpath_product(r: _Reader, e: Element, files: dict, process_el: Element | None = None):
     """(PathProduct or None, the product's Material or None, the values the toolpath states for the
-    process: core field -> (SI value, :class:`Source`)) of a product that references a toolpath."""
+    process: core field -> (SI value, :class:`Source`)) of a product that references a toolpath.
+
+    A point list (CSV) without a feed column moves at the FeedRate of ``process_el``, the process."""
     from stiffmill.adapters.toolpaths import read_toolpath
+    from stiffmill.adapters.toolpaths.points_csv import FEED_COLUMNS, NoFeedColumn
     from stiffmill.core.path_product import PathProduct
 
     doc = r.doc
@@ -109,9 +112,20 @@ def toolpath_product(r: _Reader, e: Element, files: dict):
     aml, a = Path(doc.file).name, ref.attr("LengthUnit")
     units_from = (f"the attribute LengthUnit at {aml}:{a.line}" if a is not None else
                   f"the attribute LengthUnit on the ExternalDataReference at {aml}:{ref.line}")
+    kind, feed_m_s = (mime if mime in TOOLPATH_MIME else None), None
     try:
-        tp = read_toolpath(path, mime if mime in TOOLPATH_MIME else None, source=name, units=unit,
-                           units_from=units_from)
+        try:
+            tp = read_toolpath(path, kind, source=name, units=unit, units_from=units_from)
+        except NoFeedColumn as exc:
+            feed_m_s = _process_feed(r, process_el, name)
+            if feed_m_s is False:  # the FeedRate itself is wrong: reported at it
+                return None, mat, {}
+            if feed_m_s is None:
+                where = f" the process {process_el.name!r}" if process_el is not None else " the process"
+                raise InputError(exc.field, exc.value, f"no feed column ({', '.join(FEED_COLUMNS)}): add one, or give"
+                                                       f"{where} the attribute FeedRate (one feed for all moves)") from None
+            tp = read_toolpath(path, kind, source=name, units=unit, units_from=units_from,
+                               feed_mm_min=feed_m_s * 6e4)
         product = PathProduct(tp, frame)
     except InputError as exc:
         r.problems.append(_toolpath_problem(exc, name, path))
@@ -125,8 +139,31 @@ def toolpath_product(r: _Reader, e: Element, files: dict):
                                 f"the attribute AllowUpwardTool = true to the product {e.name!r}")
         return None, mat, {}
     stated, notes = _stated(tp, str(path))
+    if feed_m_s is not None:  # the process's FeedRate is the feed: not the toolpath's, and no note on it
+        del stated["feed_rate_m_s"]
+        notes = [n for n in notes if not n.startswith("the feed is the toolpath's")]
+        r.warnings.append(r.source(process_el.attr("FeedRate")).problem(
+            f"the feed of every move of {name}, which has no feed column"))
     r.warnings += [Problem(str(path), None, "", n) for n in notes]
     return product, mat, stated
+
+
+def _process_feed(r: _Reader, process_el: Element | None, name: str):
+    """The process's FeedRate (m/s) for a point list without a feed column; None if not given, False if wrong
+    (then reported at the attribute, here: the process is not read after a product with problems)."""
+    if process_el is None:
+        return None
+    scratch = _Reader(r.doc)  # the process reader reads FeedRate again: only one of them may report it
+    a = scratch.attr(process_el, "FeedRate", required=False)
+    if a is None:
+        return None
+    v = scratch.value_of(a, "speed", None)
+    if v is not None and not v > 0:
+        scratch.fail(a, f"value {a.text!r} must be greater than zero: it is the feed of every move of {name}")
+    if scratch.problems:
+        r.problems += scratch.problems
+        return False
+    return v
 
 
 def _length_unit(r: _Reader, ref: Interface):

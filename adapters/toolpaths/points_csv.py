@@ -21,12 +21,17 @@ from stiffmill.core.toolpath import LENGTH_UNITS, Toolpath
 
 from ._segments import UNITS_FROM, Context, SegmentBuilder
 
-__all__ = ["read_points_csv", "FEED_COLUMNS"]
+__all__ = ["read_points_csv", "FEED_COLUMNS", "NoFeedColumn"]
 
 FEED_COLUMNS = {"feed_mm_min": 1e-3 / 60.0, "feed_in_min": 0.0254 / 60.0, "feed_mm_s": 1e-3}  # -> m/s
 _XYZ = {"mm": ("x_mm", "y_mm", "z_mm"), "inch": ("x_in", "y_in", "z_in"), None: ("x", "y", "z")}
 _KNOWN = {"x_mm", "y_mm", "z_mm", "x_in", "y_in", "z_in", "x", "y", "z", "i", "j", "k", "segment", "rapid",
           *FEED_COLUMNS}
+
+
+class NoFeedColumn(InputError):
+    """A point list without a feed column, read without ``feed_mm_min``: a caller that has a feed of its own
+    (an AML process's FeedRate) gives it and reads again; ``field`` is ``"<source>:<header line>"``."""
 
 
 def read_points_csv(text: str, *, source: str = "<csv>", units: str | None = None,
@@ -46,7 +51,7 @@ def read_points_csv(text: str, *, source: str = "<csv>", units: str | None = Non
         notes.append(f"{source}:{header_line}: column(s) not used: {', '.join(unknown)}")
     feed_col = next((c for c in FEED_COLUMNS if c in col), None)
     if feed_col is None and feed_mm_min is None:
-        raise InputError(f"{source}:{header_line}", Shown(header_text), "no feed column (feed_mm_min, feed_in_min "
+        raise NoFeedColumn(f"{source}:{header_line}", Shown(header_text), "no feed column (feed_mm_min, feed_in_min "
                          "or feed_mm_s): add one, or give one feed for all moves (--feed-mm-min; feed_mm_min in a "
                          "process file or a request's options.process)")
     if feed_col is not None and feed_mm_min is not None:

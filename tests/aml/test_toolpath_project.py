@@ -318,6 +318,52 @@ def test_a_missing_toolpath_file_is_reported(tmp_path):
         import_aml(aml)
 
 
+POINTS_CSV = "x_mm,y_mm,z_mm\n0,0,-1\n20,0,-1\n40,10,-1\n"  # no feed column
+
+
+def _csv_project(tmp_path: Path, feed_rate: str | None) -> Path:
+    """The example with its toolpath replaced by POINTS_CSV and, if given, a FeedRate (mm/min) on the Process."""
+    def edit(s):
+        s = s.replace("<Value>contour_pocket.cl</Value>", "<Value>points.csv</Value>").replace(
+            "<Value>text/x-apt</Value>", "<Value>text/csv</Value>")
+        if feed_rate is not None:
+            s = s.replace('<Attribute Name="Material"', '<Attribute Name="FeedRate" Unit="mm/min" AttributeDataType='
+                          f'"xs:double"><Value>{feed_rate}</Value></Attribute>\n        <Attribute Name="Material"')
+        return s.replace('<Attribute Name="Material"', '<Attribute Name="ToolDiameter" Unit="mm" AttributeDataType='
+                         '"xs:double"><Value>10</Value></Attribute>\n        <Attribute Name="Material"', 1)
+
+    (tmp_path / "points.csv").write_text(POINTS_CSV)
+    return _project(tmp_path, edit)
+
+
+def test_a_point_list_without_a_feed_column_moves_at_the_process_feed_rate(tmp_path):
+    imp = import_aml(_csv_project(tmp_path, "500"))
+    feed_m_s = 500 / 60 / 1000  # 500 mm/min
+    assert imp.task.process.cutting.feed_rate_m_s == pytest.approx(feed_m_s, rel=1e-12)
+    seg = imp.task.product.toolpath.segments
+    assert len(seg) == 1 and np.allclose(seg[0].feed_m_s[1:], feed_m_s, rtol=1e-12, atol=0)
+    text = "\n".join(imp.warnings)
+    assert re.search(r"toolpath\.aml:\d+: .*FeedRate = 500 mm/min: the feed of every move of points\.csv, which has no "
+                     r"feed column", text), text
+    assert "not read" not in text and "the feed is the toolpath's" not in text
+
+
+def test_a_point_list_without_a_feed_column_or_feed_rate_names_the_attribute_to_give(tmp_path):
+    with pytest.raises(AmlError) as err:
+        import_aml(_csv_project(tmp_path, None))
+    p = err.value.problems[0]
+    assert (p.file, p.line) == (str((tmp_path / "points.csv").resolve()), 1)
+    assert p.message == ("x_mm,y_mm,z_mm: no feed column (feed_mm_min, feed_in_min, feed_mm_s): add one, or give the "
+                         "process 'Milling' the attribute FeedRate (one feed for all moves)")
+    for bad, said in (("0", "value '0' must be greater than zero: it is the feed of every move of points.csv"),
+                      ("fast", "value 'fast' is not a number")):
+        with pytest.raises(AmlError) as err:
+            import_aml(_csv_project(tmp_path, bad))
+        assert len(err.value.problems) == 1, err.value.problems
+        assert re.fullmatch(r".*toolpath\.aml:\d+: MillingCell/MillingTask/Milling/Attribute 'FeedRate': " + re.escape(said),
+                            str(err.value)), str(err.value)
+
+
 def test_a_bad_cl_line_comes_through_with_its_file_and_line(tmp_path):
     bad = lambda s: s.replace("GOTO/20.0000,-30.0000,-1.0000\n", "GOTO/20.0000,-30.0000\n", 1)  # noqa: E731
     cl_text = bad(CL.read_text())
