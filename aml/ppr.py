@@ -95,7 +95,7 @@ from stiffmill.core.task import MillingTask
 
 from .caex import MAX_BYTES, Attr, CaexDocument, Element, Interface, parse_caex, read_xml
 from .errors import AmlError, Problem, Source, did_you_mean
-from .process_xml import read_process_xml
+from .process_xml import PARAMETERS as LISTING_PARAMETERS, read_process_xml
 from stiffmill.adapters.task_files import LoadedTask
 from stiffmill.adapters.units import pa_to_n_mm2, quantity_of, to_si
 
@@ -479,10 +479,12 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict, 
     values, constraints, sources = {}, {}, {}
     xml = r.data_ref(e, (".xml",), ("xml",), "process description", required=False)
     unreadable = False  # a broken process description: its problems are reported, not the values it lacks
+    unknown_params: dict = {}  # the description's parameters not read: name -> line
     if xml is not None:
         files["process"] = xml
         try:
             desc = read_process_xml(xml)
+            unknown_params = desc.unknown
             values.update(desc.parameters)
             constraints.update(desc.constraints)
             sources.update(desc.sources)
@@ -528,6 +530,11 @@ def _process(r: _Reader, e: Element, mat_from_product: str | None, files: dict, 
             name = next(k for k, (f, _) in PROCESS_ATTRS.items() if f == fld)
             near = did_you_mean(name, [a.name for a in e.attrs if a.name not in PROCESS_KNOWN])
             hint = next((f"; is {a.name!r} at line {a.line} a misspelling of it?" for a in e.attrs if a.name == near), "")
+            listing = next((k for k, (f, _) in LISTING_PARAMETERS.items() if f == fld), None)
+            near = did_you_mean(listing, unknown_params) if listing and not hint else None
+            if near is not None:
+                hint = (f"; is the parameter {near!r} at {Path(xml).name}:{unknown_params[near]} a misspelling of "
+                        f"{listing!r}?")
             givers = "neither a process description nor the toolpath gives it" if stated else \
                 "no process description gives it"
             r.fail(e, f"attribute {name!r} is missing (and {givers}){hint}")

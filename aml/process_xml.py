@@ -33,7 +33,8 @@ class ProcessDescription:
 
     ``sources`` maps each parameter's field to where and how it was written (:class:`~.errors.Source`: this
     file, its line, the value and unit as given), so that an error about the value names them;
-    ``warnings`` lists parameters stiffmill does not read (with the nearest known name).
+    ``warnings`` lists parameters stiffmill does not read (with the nearest known name); ``unknown`` maps
+    their names to their lines (a value found missing can then point at its misspelling).
     """
 
     name: str
@@ -43,6 +44,7 @@ class ProcessDescription:
     file: str
     sources: dict = field(default_factory=dict)
     warnings: tuple = ()
+    unknown: dict = field(default_factory=dict)
 
 
 def read_process_xml(path: Path) -> ProcessDescription:
@@ -52,12 +54,13 @@ def read_process_xml(path: Path) -> ProcessDescription:
     problems: list[Problem] = []
     if root.tag != "Process":
         raise AmlError(Problem(file, root.sourceline, "", f"root element is {root.tag!r}, expected Process (seed Listing 1)"))
-    params, sources, warnings = {}, {}, []
+    params, sources, warnings, unknown = {}, {}, [], {}
     for p in root.iter("Parameter"):
         name = p.get("name", "")
         where = f"Process/Parameter {name!r}"
         if name not in PARAMETERS:
             close = did_you_mean(name, PARAMETERS)
+            unknown.setdefault(name, p.sourceline)
             warnings.append(Problem(file, p.sourceline, where, "unknown parameter, not read"
                                     + (f"; did you mean {close!r}?" if close else
                                        f" (stiffmill reads {', '.join(PARAMETERS)})")))
@@ -112,7 +115,7 @@ def read_process_xml(path: Path) -> ProcessDescription:
     if problems:
         raise AmlError(problems)
     return ProcessDescription(root.get("name", ""), root.get("type", ""), params, constraints, file, sources,
-                              tuple(warnings))
+                              tuple(warnings), unknown)
 
 
 def write_process_xml(name: str, parameters: dict, constraints: dict) -> bytes:

@@ -169,6 +169,16 @@ def test_a_misspelt_required_attribute_is_pointed_at(project, tmp_path):
     assert "'ToolDiameter' is missing" in str(exc.value) and "is 'ToolDiam' at line 230 a misspelling" in str(exc.value)
 
 
+def test_a_misspelt_listing_1_parameter_is_pointed_at_where_its_value_is_missing(project, tmp_path):
+    """The unknown parameter's own warning is not shown when the import fails: the error carries the hint."""
+    aml = _copy(project, tmp_path)
+    _edit(tmp_path / "square_process.xml", '<Parameter name="NrToolTeeth"', '<Parameter name="NrToolTeth"')
+    with pytest.raises(AmlError) as exc:
+        import_aml(aml)
+    assert str(exc.value).endswith("attribute 'NrToolTeeth' is missing (and no process description gives it); is "
+                                   "the parameter 'NrToolTeth' at square_process.xml:6 a misspelling of 'NrToolTeeth'?")
+
+
 # ---- 3. warnings ---------------------------------------------------------------------------------------
 
 def test_the_example_imports_without_warnings(project):
