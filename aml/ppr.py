@@ -95,7 +95,7 @@ from stiffmill.core.task import MillingTask
 
 from .caex import MAX_BYTES, Attr, CaexDocument, Element, Interface, parse_caex, read_xml
 from .errors import AmlError, Problem, Source, did_you_mean
-from .process_xml import PARAMETERS as LISTING_PARAMETERS, read_process_xml
+from .process_xml import PARAMETERS as LISTING_PARAMETERS, frame_constraint_problem, read_process_xml
 from stiffmill.adapters.task_files import LoadedTask
 from stiffmill.adapters.units import pa_to_n_mm2, quantity_of, to_si
 
@@ -448,6 +448,12 @@ def _constraints_from_attrs(r: _Reader, owner, base: dict) -> dict:
         if c.minimum is not None or c.maximum is not None:
             lo = r.value_of(Attr("min", c.unit, None, c.minimum, None, [], None, None, c.line, c.path), quantity)
             hi = r.value_of(Attr("max", c.unit, None, c.maximum, None, [], None, None, c.line, c.path), quantity)
+            if (c.minimum is not None and lo is None) or (c.maximum is not None and hi is None):
+                continue  # not a number: reported
+        said = frame_constraint_problem(kind, lo, hi, c.minimum, c.maximum, c.unit, letter in "ABC")
+        if said is not None:
+            r.fail(c, said)
+            continue
         out[axis] = (kind, value, lo, hi, c.line)
     return out
 

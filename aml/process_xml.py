@@ -111,11 +111,35 @@ def read_process_xml(path: Path) -> ProcessDescription:
         except ValueError as exc:
             problems.append(Problem(file, g.sourceline, where, str(exc)))
             continue
+        said = frame_constraint_problem(g.get("type", "Fixed"), conv["min"], conv["max"], g.get("min"), g.get("max"),
+                                        g.get("unit"), axis in "ABC")
+        if said is not None:
+            problems.append(Problem(file, g.sourceline, where, said))
+            continue
         constraints[axis] = (g.get("type", "Fixed"), conv["value"] or 0.0, conv["min"], conv["max"], g.sourceline)
     if problems:
         raise AmlError(problems)
     return ProcessDescription(root.get("name", ""), root.get("type", ""), params, constraints, file, sources,
                               tuple(warnings), unknown)
+
+
+def frame_constraint_problem(kind: str, lo: float | None, hi: float | None, min_text, max_text, unit: str | None,
+                             angular: bool) -> str | None:
+    """What is wrong with a process-frame constraint as its file writes it (``min_text``/``max_text`` in its
+    ``unit``; ``lo``/``hi`` the same in SI), or None: the core checks the same in SI, which a user did not write."""
+    if kind not in ("Fixed", "Range"):
+        return f"type {kind!r} must be 'Fixed' or 'Range'"
+    if kind != "Range":
+        return None
+    if lo is None or hi is None:
+        given = [k for k, v in (("min", lo), ("max", hi)) if v is not None]
+        return "a Range needs min and max" + (f" (only {given[0]} is given)" if given else "")
+    u = f" {unit}" if unit else ""
+    if lo > hi:
+        return f"min = {min_text}{u} is greater than max = {max_text}{u}"
+    if angular and hi - lo > 2 * math.pi + 1e-9:
+        return f"the range [{min_text}, {max_text}]{u} spans more than a full turn"
+    return None
 
 
 def write_process_xml(name: str, parameters: dict, constraints: dict) -> bytes:

@@ -11,7 +11,7 @@ from stiffmill.aml.errors import AmlError
 from stiffmill.aml.inspect import inspect_aml
 from stiffmill.aml.ppr import import_aml
 
-from .conftest import assert_same_task, shared_file
+from .conftest import REPO, assert_same_task, shared_file
 
 URDF_DECL = b"<?xml version='1.0' encoding='UTF-8'?>"
 
@@ -177,6 +177,42 @@ def test_a_misspelt_listing_1_parameter_is_pointed_at_where_its_value_is_missing
         import_aml(aml)
     assert str(exc.value).endswith("attribute 'NrToolTeeth' is missing (and no process description gives it); is "
                                    "the parameter 'NrToolTeth' at square_process.xml:6 a misspelling of 'NrToolTeeth'?")
+
+
+@pytest.mark.parametrize("edit, said", [
+    ('min="-180.0" max="180.0"', None),
+    ('min="90" max="-90"', "min = 90 degree is greater than max = -90 degree"),
+    ('min="-180" max="270"', "the range [-180, 270] degree spans more than a full turn"),
+    ('min="-90"', "a Range needs min and max (only min is given)"),
+])
+def test_a_frame_constraint_of_the_process_description_is_refused_as_written(project, tmp_path, edit, said):
+    """In the file's own unit (degree), at its GeoParameter: not the core's radians at the Process element."""
+    aml = _copy(project, tmp_path)
+    _edit(tmp_path / "square_process.xml", 'min="-180.0" max="180.0"', edit)
+    if said is None:
+        assert import_aml(aml).task.process.frame_constraints.dalpha_bounds == pytest.approx((-3.141592653589793,
+                                                                                              3.141592653589793))
+        return
+    with pytest.raises(AmlError) as exc:
+        import_aml(aml)
+    assert str(exc.value) == (f"{tmp_path / 'square_process.xml'}:11: Process/ProcessFrameConstraints/GeoParameter "
+                              f"'A_FrameConstraint': {said}")
+
+
+@pytest.mark.parametrize("lo, hi, said", [("90", "-90", "min = 90 deg is greater than max = -90 deg"),
+                                          ("-180", "270", "the range [-180, 270] deg spans more than a full turn")])
+def test_a_frame_constraint_attribute_is_refused_as_written(tmp_path, lo, hi, said):
+    src = REPO / "examples" / "fixture"
+    for f in src.iterdir():
+        if f.is_file():
+            shutil.copy(f, tmp_path / f.name)
+    aml = tmp_path / "fixture.aml"
+    _edit(aml, "<RequiredMaxValue>180</RequiredMaxValue>\n                <RequiredMinValue>-180</RequiredMinValue>",
+          f"<RequiredMaxValue>{hi}</RequiredMaxValue>\n                <RequiredMinValue>{lo}</RequiredMinValue>")
+    with pytest.raises(AmlError) as exc:
+        import_aml(aml)
+    assert re.fullmatch(rf".*fixture\.aml:\d+: MillingCell/MillingTask/Milling/Attribute 'ProcessFrameConstraints'/"
+                        rf"Attribute 'A_FrameConstraint': {re.escape(said)}", str(exc.value)), str(exc.value)
 
 
 # ---- 3. warnings ---------------------------------------------------------------------------------------
