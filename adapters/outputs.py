@@ -56,16 +56,20 @@ def path_time_s(plan: Plan) -> np.ndarray:
 
 def joints_csv(plan: Plan) -> str:
     """One row per path sample: k, delta-alpha, A1..A6 (deg), state cost and deviation (mm), the time from
-    the start (s), the TCP's path length from the start (mm), and on a toolpath the operation; empty cells
-    where a value is not defined (an unreachable sample)."""
+    the start (s), the TCP's path length from the start (mm), with compensation the commanded joints
+    ``A1_commanded_deg``..``A6_commanded_deg`` (those the robot program moves to; ``A1_deg``.. stay the
+    planned, nominal ones), and on a toolpath the operation; empty cells where a value is not defined (an
+    unreachable sample)."""
     p, prod = plan.path, plan.task.product
     toolpath = not isinstance(prod, ProductModel)
+    comp = plan.compensation
     head = ("k,dalpha_deg,A1_deg,A2_deg,A3_deg,A4_deg,A5_deg,A6_deg,cost_mm,dx_mm,dy_mm,dz_mm,time_s,path_mm"
+            + ("".join(f",A{j}_commanded_deg" for j in range(1, 7)) if comp is not None else "")
             + (",operation" if toolpath else "") + "\n")
     tcp_mm = m_to_mm(p.tcp_frames[:, :3, 3])
     path_mm = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(tcp_mm, axis=0), axis=1))])
     table = np.column_stack([rad_to_deg(p.dalpha), rad_to_deg(p.q), p.cost_mm, m_to_mm(p.deviation_m),
-                             path_time_s(plan), path_mm])
+                             path_time_s(plan), path_mm] + ([rad_to_deg(comp.q)] if comp is not None else []))
     ops = ([prod.toolpath.segments[m].operation.replace(",", " ") for m in prod.edge_index(p.k).tolist()]
            if toolpath else None)
     return head + _csv_rows(np.asarray(p.k, dtype=float), table, ops, "%.6f" if toolpath else "%.6g")

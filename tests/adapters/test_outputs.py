@@ -77,6 +77,22 @@ def test_joints_csv_rows_are_the_path(plan, fk, square):
     assert float(r["k"]) == 0.0 and float(r["cost_mm"]) == pytest.approx(plan.path.cost_mm[0], abs=1e-6)
 
 
+def test_joints_csv_of_a_compensated_plan_has_the_commanded_joints(square, fk):
+    """The joints the robot program moves to, beside the planned ones: their FK (Pinocchio) is the commanded
+    frame, which differs from the planned TCP by about the predicted deviation."""
+    comp_plan = plan_task(square.task, square.configuration, PlanOptions(dalpha_step_deg=5, compensate=True))
+    rows = list(csv.DictReader(io.StringIO(joints_csv(comp_plan))))
+    assert list(rows[0])[-6:] == [f"A{j}_commanded_deg" for j in range(1, 7)]
+    for i in (0, len(rows) // 3, len(rows) - 1):
+        q_cmd = np.radians([float(rows[i][f"A{j}_commanded_deg"]) for j in range(1, 7)])
+        q_nom = np.radians([float(rows[i][f"A{j}_deg"]) for j in range(1, 7)])
+        np.testing.assert_allclose(fk(q_cmd)[:3, 3], comp_plan.compensation.tcp_frames[i, :3, 3] * 1e3, atol=1e-3)
+        np.testing.assert_allclose(fk(q_nom)[:3, 3], comp_plan.path.tcp_frames[i, :3, 3] * 1e3, atol=1e-3)
+        moved_mm = np.linalg.norm(fk(q_cmd)[:3, 3] - fk(q_nom)[:3, 3])
+        dev_mm = np.linalg.norm([float(rows[i][c]) for c in ("dx_mm", "dy_mm", "dz_mm")])
+        assert 0.1 < moved_mm and moved_mm == pytest.approx(dev_mm, rel=0.05)
+
+
 def test_costmap_npz_holds_the_grid_and_the_paths(plan, square):
     z = np.load(io.BytesIO(costmap_npz(plan)), allow_pickle=False)
     assert z["state_cost_mm"].shape == (401, 73) == z["validity"].shape
