@@ -302,17 +302,20 @@ def costmap_png(plan: Plan) -> bytes:
     ax.set_xlabel(_k_label(plan))
     ax.set_ylabel("delta-alpha (deg)")
     ax.set_title(f"RMP cost map ({plan.task.resource.compliance.units} reading); grey: invalid states"
-                 + ("; magenta: collisions" if collided.any() else ""))
-    ax.legend(loc="upper right", fontsize=8)
+                 + ("; magenta: collisions" if collided.any() else ""), pad=24)
+    # above the grid, under the title: inside it hid the cost and a toolpath's operation names
+    # on the grey of invalid states: the white of delta-alpha = 0 shows
+    ax.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=len(paths), fontsize=8, facecolor="0.72",
+              edgecolor="none", framealpha=1.0, borderaxespad=0.2)
     return _png(fig)
 
 
 def deviation_png(plan: Plan) -> bytes:
     """The deviation along k in the part's terms (seed Figure 14, as contour, depth and feed errors) and
     the part the process force adds, planned (solid) against the headline baseline (dotted)."""
-    fig = _figure(10, 7.5)
-    ax = fig.add_axes((0.08, 0.55, 0.9, 0.4))
-    bx = fig.add_axes((0.08, 0.07, 0.9, 0.4), sharex=ax)
+    fig = _figure(11, 7.5)
+    ax = fig.add_axes((0.08, 0.55, 0.68, 0.4))  # the legends to the right: inside they hid the lines and names
+    bx = fig.add_axes((0.08, 0.07, 0.68, 0.4), sharex=ax)
     path = plan.path
     ref_name, ref = _reference(plan)
     pd, rd = m_to_mm(path.deviation_product_m), m_to_mm(ref.deviation_product_m)
@@ -335,7 +338,7 @@ def deviation_png(plan: Plan) -> bytes:
     ax.set_ylabel("TCP deviation (mm, part frame)")
     ax.set_title(title, fontsize=10)
     # fixed places: matplotlib's "best" searches every line at each draw (0.1 s on a toolpath's)
-    ax.legend(ncol=3, fontsize=8, loc="upper right", framealpha=0.8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False)
     ax.grid(alpha=0.3)
     for name, color in (("offset", "0.5"), ("weight", "tab:purple"), ("process", "tab:orange")):
         _line(bx, path.k, path.measure_mm(name), color=color, label=f"{name} part, planned")
@@ -347,5 +350,5 @@ def deviation_png(plan: Plan) -> bytes:
                  "the offset of Eq. 6 and the weight sag are static; the process part is what planning acts on",
                  fontsize=9)
     bx.grid(alpha=0.3)
-    bx.legend(ncol=2, fontsize=8, loc="upper right", framealpha=0.8)
+    bx.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False)
     return _png(fig)
