@@ -62,7 +62,11 @@ def to_si(value: float, unit: str | None, quantity: str) -> float:
         known = sorted({k for k, (qq, _) in UNITS.items() if qq == quantity and k})
         raise ValueError(f"unknown unit {unit!r} (for a {quantity}, use one of {', '.join(known)})")
     if q[0] != quantity and not (q[0] == "none" and quantity == "none"):
-        raise ValueError(f"unit {unit!r} is a {q[0]}, but a {quantity} is expected here")
+        if q[0] == "none" and not unit:  # no unit at all, where one is needed
+            known = sorted({k for k, (qq, _) in UNITS.items() if qq == quantity and k})
+            raise ValueError(f"has no unit: a {quantity} needs one ({', '.join(known)})")
+        article = "an" if q[0][0] in "aeiou" else "a"
+        raise ValueError(f"unit {unit!r} is {article} {q[0]}, but a {quantity} is expected here")
     return value * q[1]
 
 

@@ -444,12 +444,13 @@ def _constraints_from_attrs(r: _Reader, owner, base: dict) -> dict:
         quantity = "angle" if letter in "ABC" else "length"
         kind = r.text(c, "Type", required=False, default="Fixed")
         value = r.number(c, "Value", quantity, required=False, default=0.0, unit=c.unit)
-        lo = hi = None
-        if c.minimum is not None or c.maximum is not None:
-            lo = r.value_of(Attr("min", c.unit, None, c.minimum, None, [], None, None, c.line, c.path), quantity)
-            hi = r.value_of(Attr("max", c.unit, None, c.maximum, None, [], None, None, c.line, c.path), quantity)
-            if (c.minimum is not None and lo is None) or (c.maximum is not None and hi is None):
-                continue  # not a number: reported
+        ends = {}
+        for end, raw in (("min", c.minimum), ("max", c.maximum)):  # the ends given (a missing one is said below)
+            if raw is not None:
+                ends[end] = r.value_of(Attr(end, c.unit, None, raw, None, [], None, None, c.line, c.path), quantity)
+        if None in ends.values():
+            continue  # not a number: reported
+        lo, hi = ends.get("min"), ends.get("max")
         said = frame_constraint_problem(kind, lo, hi, c.minimum, c.maximum, c.unit, letter in "ABC")
         if said is not None:
             r.fail(c, said)

@@ -105,11 +105,29 @@ def read_process_xml(path: Path) -> ProcessDescription:
             problems.append(Problem(file, g.sourceline, where, "name must start with X_, Y_, Z_, A_, B_ or C_"))
             continue
         quantity = "angle" if axis in "ABC" else "length"
-        try:
-            conv = {k: (None if g.get(k) is None else to_si(float(g.get(k)), g.get("unit"), quantity))
-                    for k in ("value", "min", "max")}
-        except ValueError as exc:
-            problems.append(Problem(file, g.sourceline, where, str(exc)))
+        conv, bad = {}, False
+        for k in ("value", "min", "max"):
+            raw = g.get(k)
+            if raw is None:
+                conv[k] = None
+                continue
+            try:
+                x = float(raw)
+            except ValueError:
+                problems.append(Problem(file, g.sourceline, where, f"{k} = {raw!r} is not a number"))
+                bad = True
+                continue
+            if not math.isfinite(x):
+                problems.append(Problem(file, g.sourceline, where, f"{k} = {raw!r} is not finite"))
+                bad = True
+                continue
+            try:
+                conv[k] = to_si(x, g.get("unit"), quantity)
+            except ValueError as exc:
+                problems.append(Problem(file, g.sourceline, where, str(exc)))
+                bad = True
+                break  # the unit: one message for the element
+        if bad:
             continue
         said = frame_constraint_problem(g.get("type", "Fixed"), conv["min"], conv["max"], g.get("min"), g.get("max"),
                                         g.get("unit"), axis in "ABC")

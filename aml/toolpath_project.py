@@ -48,7 +48,7 @@ from stiffmill.core.errors import InputError
 from stiffmill.core.toolpath import LENGTH_UNITS, Toolpath
 
 from .caex import CaexDocument, Element, Interface
-from .errors import Problem, Source, did_you_mean
+from .errors import AmlError, Problem, Source, did_you_mean
 from .ppr import (_FRAME, MILLING_EDGE_ROLE, WORKPIECE_BOX, _capsules_below, _is_data_ref, _is_robot, _placement,
                   _Reader, _tool, tool_element)
 
@@ -117,13 +117,15 @@ def toolpath_product(r: _Reader, e: Element, files: dict, process_el: Element | 
         try:
             tp = read_toolpath(path, kind, source=name, units=unit, units_from=units_from)
         except NoFeedColumn as exc:
-            feed_m_s = _process_feed(r, process_el, name)
-            if feed_m_s is False:  # the FeedRate itself is wrong: reported at it
+            given = _process_feed(r, process_el, name)
+            if given is False:  # the FeedRate itself is wrong: reported at it
                 return None, mat, {}
-            if feed_m_s is None:
+            if given is None:
                 where = f" the process {process_el.name!r}" if process_el is not None else " the process"
                 raise InputError(exc.field, exc.value, f"no feed column ({', '.join(FEED_COLUMNS)}): add one, or give"
-                                                       f"{where} the attribute FeedRate (one feed for all moves)") from None
+                                                       f"{where} a FeedRate (one feed for all moves; the attribute or "
+                                                       "the parameter of its process description)") from None
+            feed_m_s, feed_src = given
             tp = read_toolpath(path, kind, source=name, units=unit, units_from=units_from,
                                feed_mm_min=feed_m_s * 6e4)
         product = PathProduct(tp, frame)
@@ -142,28 +144,40 @@ def toolpath_product(r: _Reader, e: Element, files: dict, process_el: Element | 
     if feed_m_s is not None:  # the process's FeedRate is the feed: not the toolpath's, and no note on it
         del stated["feed_rate_m_s"]
         notes = [n for n in notes if not n.startswith("the feed is the toolpath's")]
-        r.warnings.append(r.source(process_el.attr("FeedRate")).problem(
-            f"the feed of every move of {name}, which has no feed column"))
+        r.warnings.append(feed_src.problem(f"the feed of every move of {name}, which has no feed column"))
     r.warnings += [Problem(str(path), None, "", n) for n in notes]
     return product, mat, stated
 
 
 def _process_feed(r: _Reader, process_el: Element | None, name: str):
-    """The process's FeedRate (m/s) for a point list without a feed column; None if not given, False if wrong
-    (then reported at the attribute, here: the process is not read after a product with problems)."""
+    """The process's feed for a point list without a feed column: ``(m/s, Source)`` from its FeedRate attribute,
+    else from the FeedRate of its process description (Listing 1); None if neither gives one, False if the value
+    is wrong (then reported at it here: the process is not read after a product with problems)."""
+    from .process_xml import read_process_xml
+
     if process_el is None:
         return None
-    scratch = _Reader(r.doc)  # the process reader reads FeedRate again: only one of them may report it
+    scratch = _Reader(r.doc)  # the process reader reads these again: only one of them may report them
     a = scratch.attr(process_el, "FeedRate", required=False)
-    if a is None:
-        return None
-    v = scratch.value_of(a, "speed", None)
+    if a is not None:
+        v, src = scratch.value_of(a, "speed", None), scratch.source(a)
+    else:
+        xml = scratch.data_ref(process_el, (".xml",), ("xml",), "process description", required=False)
+        if xml is None or scratch.problems:
+            return None  # a broken reference is the process reader's to report
+        try:
+            desc = read_process_xml(xml)
+        except AmlError:
+            return None  # the same: reported where the process is read
+        if "feed_rate_m_s" not in desc.parameters:
+            return None
+        v, src = desc.parameters["feed_rate_m_s"], desc.sources["feed_rate_m_s"]
     if v is not None and not v > 0:
-        scratch.fail(a, f"value {a.text!r} must be greater than zero: it is the feed of every move of {name}")
+        scratch.problems.append(src.problem(f"must be greater than zero: it is the feed of every move of {name}"))
     if scratch.problems:
         r.problems += scratch.problems
         return False
-    return v
+    return v, src
 
 
 def _length_unit(r: _Reader, ref: Interface):

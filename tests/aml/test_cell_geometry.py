@@ -413,7 +413,7 @@ def test_a_box_in_a_wrong_unit_or_without_geometry_or_with_two_is_refused(tmp_pa
     table.remove(_attribute(table, "Size"))
     path = _save(tree, tmp_path / "fixture.aml")
     problems = _problems(lambda: import_aml(path))
-    unit = [p for p in problems if "unit 'deg' is a angle, but a length is expected here" in p.message]
+    unit = [p for p in problems if "unit 'deg' is an angle, but a length is expected here" in p.message]
     assert [p.path.rsplit("/", 1)[-1] for p in unit] == ["Attribute 'x'", "Attribute 'y'", "Attribute 'z'"]
     assert unit[0].path == "MillingCell/MillingTask/Cell/clamp/Attribute 'Size'/Attribute 'x'"
     assert unit[0].line == _line_of(path, "clamp", "Size", "x")

@@ -109,6 +109,8 @@ def _mutated(project, tmp_path, old, new, count=1):
     ('<Attribute Name="ToolDiameter" Unit="mm"', '<Attribute Name="ToolDiam" Unit="mm"', "'ToolDiameter' is missing"),
     ('Unit="mm"', 'Unit="furlong"', "unknown unit 'furlong'"),
     ('<Attribute Name="Mass" Unit="kg"', '<Attribute Name="Mass" Unit="mm"', "unit 'mm' is a length, but a mass is expected"),
+    ('<Attribute Name="ToolDiameter" Unit="mm"', '<Attribute Name="ToolDiameter"',
+     "Attribute 'ToolDiameter': has no unit: a length needs one (cm, in, inch, m, mm, um, µm)"),
     ("<Value>S235JR</Value>", "<Value>Unobtainium</Value>", "unknown material"),
     ("<Value>square_robot.urdf</Value>", "<Value>../../etc/passwd.urdf</Value>", "outside the project folder"),
     ("<Value>square_robot.urdf</Value>", "<Value>http://example.invalid/robot.urdf</Value>", "not a local file"),

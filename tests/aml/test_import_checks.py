@@ -184,6 +184,9 @@ def test_a_misspelt_listing_1_parameter_is_pointed_at_where_its_value_is_missing
     ('min="90" max="-90"', "min = 90 degree is greater than max = -90 degree"),
     ('min="-180" max="270"', "the range [-180, 270] degree spans more than a full turn"),
     ('min="-90"', "a Range needs min and max (only min is given)"),
+    ('min="nan" max="90"', "min = 'nan' is not finite"),
+    ('min="-90" max="inf"', "max = 'inf' is not finite"),
+    ('min="abc" max="90"', "min = 'abc' is not a number"),
 ])
 def test_a_frame_constraint_of_the_process_description_is_refused_as_written(project, tmp_path, edit, said):
     """In the file's own unit (degree), at its GeoParameter: not the core's radians at the Process element."""
@@ -200,17 +203,20 @@ def test_a_frame_constraint_of_the_process_description_is_refused_as_written(pro
 
 
 @pytest.mark.parametrize("lo, hi, said", [("90", "-90", "min = 90 deg is greater than max = -90 deg"),
-                                          ("-180", "270", "the range [-180, 270] deg spans more than a full turn")])
+                                          ("-180", "270", "the range [-180, 270] deg spans more than a full turn"),
+                                          ("-180", None, "a Range needs min and max (only min is given)")])
 def test_a_frame_constraint_attribute_is_refused_as_written(tmp_path, lo, hi, said):
     src = REPO / "examples" / "fixture"
     for f in src.iterdir():
         if f.is_file():
             shutil.copy(f, tmp_path / f.name)
     aml = tmp_path / "fixture.aml"
+    max_element = "" if hi is None else f"<RequiredMaxValue>{hi}</RequiredMaxValue>\n                "
     _edit(aml, "<RequiredMaxValue>180</RequiredMaxValue>\n                <RequiredMinValue>-180</RequiredMinValue>",
-          f"<RequiredMaxValue>{hi}</RequiredMaxValue>\n                <RequiredMinValue>{lo}</RequiredMinValue>")
+          f"{max_element}<RequiredMinValue>{lo}</RequiredMinValue>")
     with pytest.raises(AmlError) as exc:
         import_aml(aml)
+    assert len(exc.value.problems) == 1, exc.value.problems
     assert re.fullmatch(rf".*fixture\.aml:\d+: MillingCell/MillingTask/Milling/Attribute 'ProcessFrameConstraints'/"
                         rf"Attribute 'A_FrameConstraint': {re.escape(said)}", str(exc.value)), str(exc.value)
 

@@ -348,14 +348,34 @@ def test_a_point_list_without_a_feed_column_moves_at_the_process_feed_rate(tmp_p
     assert "not read" not in text and "the feed is the toolpath's" not in text
 
 
+def test_a_point_list_without_a_feed_column_moves_at_the_process_descriptions_feed_rate(tmp_path):
+    """The FeedRate of the Listing-1 file the Process references counts as its attribute does."""
+    aml = _csv_project(tmp_path, None)
+    (tmp_path / "milling.xml").write_text('<?xml version="1.0"?>\n<Process name="Milling" type="Milling">\n'
+                                          '  <Parameter name="FeedRate" unit="mm/min" default="240"/>\n</Process>\n')
+    ref = ('<ExternalInterface Name="Description" ID="0b7c8a5e-3f0e-4c59-9f51-6d6f3f2e0a11" RefBaseClassPath='
+           '"AutomationMLInterfaceClassLib/AutomationMLBaseInterface/ExternalDataConnector/ExternalDataReference">'
+           '<Attribute Name="refURI" AttributeDataType="xs:anyURI"><Value>milling.xml</Value></Attribute>'
+           '<Attribute Name="MIMEType" AttributeDataType="xs:string"><Value>text/xml</Value></Attribute>'
+           '</ExternalInterface>\n        <ExternalInterface Name="ProductConnector"')
+    text = aml.read_text()
+    assert text.count('<ExternalInterface Name="ProductConnector"') == 1
+    aml.write_text(text.replace('<ExternalInterface Name="ProductConnector"', ref))
+    imp = import_aml(aml)
+    assert imp.task.process.cutting.feed_rate_m_s == pytest.approx(240 / 60 / 1000, rel=1e-12)
+    assert any(re.search(r"milling\.xml:3: .*FeedRate = 240 mm/min: the feed of every move of points\.csv", w)
+               for w in imp.warnings), imp.warnings
+
+
 def test_a_point_list_without_a_feed_column_or_feed_rate_names_the_attribute_to_give(tmp_path):
     with pytest.raises(AmlError) as err:
         import_aml(_csv_project(tmp_path, None))
     p = err.value.problems[0]
     assert (p.file, p.line) == (str((tmp_path / "points.csv").resolve()), 1)
     assert p.message == ("x_mm,y_mm,z_mm: no feed column (feed_mm_min, feed_in_min, feed_mm_s): add one, or give the "
-                         "process 'Milling' the attribute FeedRate (one feed for all moves)")
-    for bad, said in (("0", "value '0' must be greater than zero: it is the feed of every move of points.csv"),
+                         "process 'Milling' a FeedRate (one feed for all moves; the attribute or the parameter of its "
+                         "process description)")
+    for bad, said in (("0", "FeedRate = 0 mm/min: must be greater than zero: it is the feed of every move of points.csv"),
                       ("fast", "value 'fast' is not a number")):
         with pytest.raises(AmlError) as err:
             import_aml(_csv_project(tmp_path, bad))
