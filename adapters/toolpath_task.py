@@ -127,7 +127,7 @@ def operation_processes(tp: Toolpath, base: ProcessModel, fixed=frozenset(),
         processes[op] = replace(base, cutting=replace(c, **change))
         cc = processes[op].cutting
         notes.append(f"{tp.source}: operation {op!r}: tool {m_to_mm(cc.tool_diameter_m):g} mm, feed "
-                     f"{m_to_mm(cc.feed_rate_m_s):g} mm/s (the programmed feed over most of its cut), "
+                     f"{m_to_mm(cc.feed_rate_m_s) * 60:g} mm/min (the feed over most of its cut), "
                      f"{cc.spindle_speed_rpm:g} rpm, process force {processes[op].force_magnitude_n:.0f} N")
     main = max(length, key=length.get)
     return tuple(processes[s.operation] for s in tp.segments), processes[main], notes

@@ -189,7 +189,8 @@ def test_each_operation_cuts_with_its_own_tool_feed_and_spindle(tmp_path):
     alone = state_cost(replace(task, process=finish, segment_processes=()), [k_finish], [0.3], 2)
     np.testing.assert_allclose(both.cost_m[0], alone.cost_m[0], rtol=1e-12)
     assert abs(both.cost_m[0] - state_cost(replace(task, segment_processes=()), [k_finish], [0.3], 2).cost_m[0]) > 1e-7
-    assert any("operation 'FINISH': tool 6 mm" in w for w in tf.warnings)
+    assert any("operation 'FINISH': tool 6 mm, feed 300 mm/min (the feed over most of its cut), 9000 rpm" in w
+               for w in tf.warnings), tf.warnings  # the file's FEDRAT/MMPM,300, in its unit
 
 
 def _swapped(cl: str) -> str:
