@@ -10,11 +10,15 @@ from __future__ import annotations
 import json
 import json.decoder
 import json.scanner
+import re
 from pathlib import Path
 
 from stiffmill.core.errors import InputError
 
 __all__ = ["DuplicateKeyError", "parse_task_json", "line_of", "parse_task_text", "task_text", "json_file_text"]
+
+
+_COLON = re.compile(r"[ \t\n\r]*:")  # after a string: it is a key (JSON's whitespace, however much)
 
 
 class _Obj(dict):
@@ -41,7 +45,7 @@ def _members(s: str, i: int, end: int, key: str):
             k = j + 1
             while k < end and s[k] != '"':
                 k += 2 if s[k] == "\\" else 1
-            if depth == 1 and s[k + 1:k + 32].lstrip().startswith(":") and json.loads(s[j:k + 1]) == key:
+            if depth == 1 and _COLON.match(s, k + 1) and json.loads(s[j:k + 1]) == key:
                 yield j
             j = k + 1
             continue

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 import threading
 import time
 import uuid
@@ -88,11 +89,14 @@ class PlannerClient:
         """
         import zenoh
 
-        if not (isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s) and timeout_s > 0):
+        if not _seconds(timeout_s):
             raise ValueError(f"timeout_s = {timeout_s!r}: must be a finite number of seconds > 0")
         rid = request_id or uuid.uuid4().hex
         o = dict(options or {})
-        service_limit_s = float(o.get("timeout_s", 3600.0))  # the caller's own limit for the service, if any
+        service_limit_s = o.get("timeout_s", 3600.0)  # the caller's own limit for the service, if any
+        if not _seconds(service_limit_s):
+            raise ValueError(f"options.timeout_s = {service_limit_s!r}: must be a finite number of seconds > 0")
+        service_limit_s = float(service_limit_s)
         sub = None
         if progress is not None:
             sub = self.session.declare_subscriber(f"{self.keys['progress']}/{rid}",
@@ -192,6 +196,11 @@ class PlannerClient:
         """
         payload, encoding, options = pack_request(path, options, toolpath_options)
         return self.request(payload, encoding, options, **kw)
+
+
+def _seconds(x) -> bool:
+    """A time limit that is some time: a real number (numpy's too, not a bool), finite, > 0."""
+    return isinstance(x, numbers.Real) and not isinstance(x, bool) and math.isfinite(x) and x > 0
 
 
 def _error_reply(body: bytes, rid: str) -> ServiceError:

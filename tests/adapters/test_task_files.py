@@ -101,6 +101,10 @@ def test_a_key_given_twice_is_an_error_and_a_byte_order_mark_is_read_past(tmp_pa
         load_task(_write(tmp_path, text))
     assert str(exc.value) == f"{tmp_path / 'task.json'}:{text.count(chr(10), 0, second) + 1} = 'teeth': is given a " \
                              "second time in its object: give it once"
+    spaced = text.replace('"teeth": 40', '"teeth"' + " " * 40 + "\n\t : 40")  # however far its colon is
+    with pytest.raises(InputError) as exc:
+        load_task(_write(tmp_path, spaced))
+    assert str(exc.value).startswith(f"{tmp_path / 'task.json'}:{text.count(chr(10), 0, second) + 1} = 'teeth': ")
     top = json.dumps(doc, indent=1).rstrip()[:-1] + ',\n "schema": "stiffmill.task/1"\n}'  # the top object's key, on its last line
     with pytest.raises(InputError) as exc:
         load_task(_write(tmp_path, top))

@@ -443,12 +443,15 @@ def test_a_client_that_gets_no_reply_sends_its_deadline_times_out_and_cancels():
         sub = hub.declare_subscriber(f"{k['cancel']}/*", lambda s: cancels.append(str(s.key_expr)))
         client = PlannerClient(zenoh_config("client", [], [endpoint]), discovery_s=0.5)
         try:
-            for bad in (0, -1.0, float("nan"), float("inf")):
-                with pytest.raises(ValueError, match="timeout_s = .*: must be a finite number of seconds > 0"):
+            for bad in (0, -1.0, float("nan"), float("inf"), True):
+                with pytest.raises(ValueError, match="^timeout_s = .*: must be a finite number of seconds > 0"):
                     client.request(TASK.read_bytes(), ENCODING_JSON, {}, timeout_s=bad)
+                with pytest.raises(ValueError, match="^options.timeout_s = .*: must be a finite number of seconds > 0"):
+                    client.request(TASK.read_bytes(), ENCODING_JSON, {"timeout_s": bad}, timeout_s=5)
+            assert not held  # refused before anything was sent
             t0 = time.monotonic()
-            with pytest.raises(ServiceError) as exc:
-                client.request(TASK.read_bytes(), ENCODING_JSON, {"dalpha_step_deg": 5}, timeout_s=0.8,
+            with pytest.raises(ServiceError) as exc:  # numpy's numbers are seconds too
+                client.request(TASK.read_bytes(), ENCODING_JSON, {"dalpha_step_deg": 5}, timeout_s=np.float64(0.8),
                                request_id="held-1")
             waited = time.monotonic() - t0
             assert exc.value.code == "TIMEOUT" and "no reply within 0.8 s" in exc.value.message
