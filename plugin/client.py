@@ -217,7 +217,7 @@ def pack_request(path: str | Path, options: dict | None = None, toolpath_options
     :meth:`PlannerClient.plan_file`). A toolpath's ``toolpath_options`` become ``options.process``; without
     them an ``options.process`` already in ``options`` is read (as the service reads it) and checked with the
     toolpath, and without either the toolpath is checked with the defaults (which lack the depth of cut and
-    the teeth)."""
+    the teeth). A toolpath's file name goes as ``options.source_name``: the service's messages name it."""
     options = dict(options or {})
     if project_kind(path) != "toolpath":
         return (*pack_project(path), options)
@@ -225,4 +225,7 @@ def pack_request(path: str | Path, options: dict | None = None, toolpath_options
         toolpath_options = request_toolpath_options(options.get("process"))
     payload, encoding = pack_project(path, toolpath_options=toolpath_options)
     options["process"] = process_document(toolpath_options)
+    name = Path(path).name
+    if 0 < len(name) <= 128 and name.isprintable() and "\\" not in name:  # its messages then name the file, as plan's
+        options.setdefault("source_name", name)
     return payload, encoding, options

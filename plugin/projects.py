@@ -254,7 +254,8 @@ def _check_file(path: Path, limits: ProjectLimits) -> None:
 
 
 def load_project(source: str | Path | bytes, encoding: str | None = None, *, workdir: str | Path | None = None,
-                 limits: ProjectLimits = DEFAULT_LIMITS, warnings: list | None = None, toolpath_options=None):
+                 limits: ProjectLimits = DEFAULT_LIMITS, warnings: list | None = None, toolpath_options=None,
+                 source_name: str | None = None):
     """The task of a project, a :class:`~stiffmill.core.task.MillingTask` (its IK configuration inside).
 
     ``warnings``, if given, receives the importer's warnings (strings naming file, line and element).
@@ -262,8 +263,8 @@ def load_project(source: str | Path | bytes, encoding: str | None = None, *, wor
     ``source`` is a path (its kind from ``encoding``, else from its suffix: .aml, .amlx/.zip, a CAM toolpath
     -- .cl/.apt/.cls, .nc/.ngc/.gcode/.tap, .csv -- with ``toolpath_options``
     (:class:`~stiffmill.adapters.toolpath_task.ToolpathOptions`), anything else a JSON task) or the bytes of a
-    request (``encoding`` required; a toolpath's ``text/x-apt``, ``text/x-gcode`` or ``text/csv``, UTF-8, its
-    task named "payload"). A zip is unpacked into ``workdir`` (an empty folder the caller removes) or into a
+    request (``encoding`` required; a toolpath's ``text/x-apt``, ``text/x-gcode`` or ``text/csv``, UTF-8, named
+    ``source_name`` in messages and its task after its stem, else payload.cl/.nc/.csv and "payload"). A zip is unpacked into ``workdir`` (an empty folder the caller removes) or into a
     temporary folder removed on return. Raises :class:`~stiffmill.core.errors.InputError` (one line; for AML,
     an ``AmlError``).
     """
@@ -279,7 +280,7 @@ def load_project(source: str | Path | bytes, encoding: str | None = None, *, wor
         if kind == "json":
             return _json_task(payload, label, warnings)
         if kind == "toolpath":
-            return _toolpath_payload(payload, encoding, toolpath_options, warnings)
+            return _toolpath_payload(payload, encoding, toolpath_options, warnings, source_name)
     else:
         path = Path(source)
         payload, kind, label = None, project_kind(path, encoding), str(source)
@@ -359,13 +360,14 @@ def _in_request_terms(exc: InputError) -> InputError:
     return InputError(", ".join(f"{PROCESS_OPTION}.{_PROCESS_KEY[n]}" for n in names), exc.value, problem)
 
 
-def _toolpath_payload(payload: bytes, encoding: str, options, warnings: list | None):
-    """The task of a toolpath sent as bytes: UTF-8 text of the MIME type's format, named payload.<suffix>."""
+def _toolpath_payload(payload: bytes, encoding: str, options, warnings: list | None, source_name: str | None = None):
+    """The task of a toolpath sent as bytes: UTF-8 text of the MIME type's format, named ``source_name`` (the
+    sender's file name: a label only, never a path here) or payload.<suffix>."""
     from stiffmill.adapters.toolpath_task import ToolpathOptions, task_from_toolpath
     from stiffmill.adapters.toolpaths import read_toolpath
 
     fmt = TOOLPATH_ENCODINGS[encoding.split(";", 1)[0].strip().lower()]
-    label = "payload" + _PAYLOAD_SUFFIX[fmt]
+    label = source_name or "payload" + _PAYLOAD_SUFFIX[fmt]
     try:
         text = payload.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -375,7 +377,7 @@ def _toolpath_payload(payload: bytes, encoding: str, options, warnings: list | N
     tp = read_toolpath(text=text, kind=fmt, source=label, units=o.units, units_from=f"{PROCESS_OPTION}.units",
                        feed_mm_min=o.feed_mm_min)
     try:
-        tf = task_from_toolpath(tp, o, "payload")
+        tf = task_from_toolpath(tp, o, PurePosixPath(source_name).stem if source_name else "payload")
     except InputError as exc:
         raise _in_request_terms(exc) from None
     if warnings is not None:

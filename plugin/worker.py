@@ -90,13 +90,16 @@ def plan_request(payload: bytes, encoding: str, options: dict, progress=None, wo
     o = dict(options)
     process = o.pop("process", None)
     program = o.pop("program_name", None)
+    source_name = o.pop("source_name", None)
     toolpath = project_kind("", encoding) == "toolpath"
-    if process is not None and not toolpath:
-        raise ServiceError("BAD_REQUEST", f"options.process: only toolpath payloads take options.process (text/x-apt, "
-                                          f"text/x-gcode, text/csv), not {encoding}", {"field": "options.process"})
+    for key, given in (("process", process), ("source_name", source_name)):
+        if given is not None and not toolpath:
+            raise ServiceError("BAD_REQUEST", f"options.{key}: only toolpath payloads take options.{key} (text/x-apt, "
+                                              f"text/x-gcode, text/csv), not {encoding}", {"field": f"options.{key}"})
     try:
         toolpath_options = request_toolpath_options(process, warnings) if toolpath else None
-        task = load_project(payload, encoding, workdir=workdir, warnings=warnings, toolpath_options=toolpath_options)
+        task = load_project(payload, encoding, workdir=workdir, warnings=warnings, toolpath_options=toolpath_options,
+                            source_name=source_name)
     except StiffmillError as exc:  # the warnings so far explain it (a misspelt key of options.process)
         exc.request_warnings = tuple(warnings)  # type: ignore[attr-defined]
         raise

@@ -585,13 +585,13 @@ def test_a_gcode_payload_plans_as_the_local_toolpath_task(service, tmp_path):
         packed = pool.submit(service.client.plan_file, nc, {"dalpha_step_deg": 5},
                              toolpath_options=_toolpath_options(), timeout_s=60)
         docs = [sent.result(90)[0], packed.result(90)[0]]
-    for doc in docs:
+    for doc, name in zip(docs, ("payload.nc", "rect.nc")):  # the client sends the file's name as source_name
         sm = doc["summary"]
         assert sm["mean_deviation_mm"] == pytest.approx(local.path.mean_deviation_mm, rel=0, abs=1e-9)
         assert sm["max_deviation_mm"] == pytest.approx(local.path.max_deviation_mm, rel=0, abs=1e-9)
         np.testing.assert_allclose(doc["joint_path_deg"], rad_to_deg(local.path.q), rtol=0, atol=1e-9)
-        assert doc["task"]["toolpath"]["source"] == "payload.nc" and doc["task"]["name"] == "payload"
-        assert any(w.startswith("units: mm (from G21 at payload.nc:3)") for w in doc["warnings"])
+        assert doc["task"]["toolpath"]["source"] == name and doc["task"]["name"] == name[:-3]
+        assert any(w.startswith(f"units: mm (from G21 at {name}:3)") for w in doc["warnings"])
     assert docs[0]["joint_path_deg"] == docs[1]["joint_path_deg"]
 
 
@@ -614,6 +614,9 @@ def test_bad_toolpath_requests_are_bad_requests_naming_the_line_or_the_option(se
         "apt": (b"GOTO/1,2\n", ENCODING_APT, {"process": PROCESS}),
         "aml": (zip_project(PROJECT), ENCODING_ZIP, {"process": PROCESS}),
         "json": (TASK.read_bytes(), ENCODING_JSON, {"process": PROCESS}),
+        "named": (bad_line.encode(), ENCODING_GCODE, {"process": PROCESS, "source_name": "rect v2.nc"}),
+        "aml_named": (zip_project(PROJECT), ENCODING_ZIP, {"source_name": "square.aml"}),
+        "path_named": (GCODE.encode(), ENCODING_GCODE, {"process": PROCESS, "source_name": "../etc/rect.nc"}),
     }
 
     def bad(payload, encoding, options):
@@ -644,6 +647,10 @@ def test_bad_toolpath_requests_are_bad_requests_naming_the_line_or_the_option(se
     for name in ("aml", "json"):
         assert "only toolpath payloads take options.process" in got[name].message, name
         assert got[name].details["field"] == "options.process"
+    # the sender's file name in the messages, as its own plan would say them
+    assert got["named"].message.startswith(f"rect v2.nc:{line} = G1 X60 Y40 Q@: cannot read 'Q@'")
+    assert "only toolpath payloads take options.source_name" in got["aml_named"].message
+    assert "options/source_name" in got["path_named"].message  # a name, not a path (the request schema)
     for e in got.values():  # no path of the server in what the client sees
         assert str(REPO) not in e.message and tempfile.gettempdir() not in e.message
     assert len(service.client.workers()) == 2
@@ -686,7 +693,8 @@ def test_the_request_command_sends_a_toolpath_and_writes_what_plan_writes(servic
     assert p.returncode == 0, p.stderr
     assert "materal: unknown key" in r.stderr  # the process file's warning, said before anything is sent
     # the service's notes are printed as plan prints its own (the unit, what each operation cuts with)
-    assert "warning: units: mm (from G21 at payload.nc:" in r.stderr and "warning: units: mm (from G21 at rect.nc:" in p.stderr
+    # the service's notes name the file, as plan's do (request sends its name)
+    assert "warning: units: mm (from G21 at rect.nc:" in r.stderr and "warning: units: mm (from G21 at rect.nc:" in p.stderr
     for name in ("joints.csv", "rect.src", "rect.dat"):
         assert (out / name).read_bytes() == (local / name).read_bytes(), name
     assert json.loads((out / "plan.json").read_text())["task"]["process"]["teeth"] == 4
