@@ -15,7 +15,7 @@ from pathlib import Path
 
 from stiffmill.core.errors import InputError
 
-__all__ = ["DuplicateKeyError", "parse_task_json", "line_of", "parse_task_text", "task_text", "json_file_text"]
+__all__ = ["DuplicateKeyError", "repeated_key", "parse_task_json", "line_of", "parse_task_text", "task_text", "json_file_text"]
 
 
 _COLON = re.compile(r"[ \t\n\r]*:")  # after a string: it is a key (JSON's whitespace, however much)
@@ -56,6 +56,12 @@ def _members(s: str, i: int, end: int, key: str):
         j += 1
 
 
+def repeated_key(pairs: list):
+    """The first key of an object's ``(key, value)`` pairs that is given a second time, else None."""
+    seen: set = set()
+    return next((k for k, _ in pairs if k in seen or seen.add(k)), None)
+
+
 def parse_task_json(text: str):
     """``json.loads`` whose objects also know their place in ``text`` (for line numbers in messages); a key
     given twice in an object raises :class:`DuplicateKeyError`."""
@@ -67,8 +73,7 @@ def parse_task_json(text: str):
         pairs, end = json.decoder.JSONObject(s_and_end, strict, scan_once, object_hook, list, memo, _w)
         obj = dict(pairs)
         if len(obj) != len(pairs):  # json.loads keeps the last silently: which one was meant?
-            seen: set = set()
-            key = next(k for k, _ in pairs if k in seen or seen.add(k))
+            key = repeated_key(pairs)
             at = list(_members(s, start - 1, end, key))
             raise DuplicateKeyError(key, s.count("\n", 0, at[1] if len(at) > 1 else start) + 1)
         out = _Obj(obj)

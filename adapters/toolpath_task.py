@@ -190,9 +190,6 @@ def load_toolpath_task(path: str | Path, options: ToolpathOptions = ToolpathOpti
     from .toolpaths import read_toolpath
 
     # ToolpathOptions speak the command line's names (as task_from_toolpath's errors do)
-    if text is None:
-        tp = read_toolpath(path, kind, units=options.units, units_from="--units", feed_mm_min=options.feed_mm_min)
-    else:
-        tp = read_toolpath(kind=kind, text=text, source=str(path), units=options.units, units_from="--units",
-                           feed_mm_min=options.feed_mm_min)
+    tp = read_toolpath(path if text is None else None, kind, text=text, source=None if text is None else str(path),
+                       units=options.units, units_from="--units", feed_mm_min=options.feed_mm_min)
     return task_from_toolpath(tp, options, Path(str(path)).stem)

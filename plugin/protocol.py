@@ -11,6 +11,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from stiffmill.adapters.json_text import repeated_key
 from stiffmill.core.errors import PlanningError, StiffmillError
 
 # the project payload is read by the one loader of plugin/projects.py (the command line uses it too)
@@ -82,8 +83,7 @@ class _KeyTwice(ValueError):
 def _once_each(pairs: list) -> dict:
     obj = dict(pairs)
     if len(obj) != len(pairs):
-        seen: set = set()
-        raise _KeyTwice(next(k for k, _ in pairs if k in seen or seen.add(k)))
+        raise _KeyTwice(repeated_key(pairs))
     return obj
 
 
