@@ -34,6 +34,15 @@ PROCESS = {"schema": "stiffmill.process/1", "depth_of_cut_mm": 1.0, "teeth": 4, 
 TOOLPATH_ARGS = ["--part-frame", "1250,-20,100,0,0,0", "--depth-mm", "1", "--teeth", "4", "--tool-diameter-mm", "8"]
 
 
+def _loopback_config(mode: str, listen=(), connect=()):
+    """Every Zenoh session of these tests: stiffmill's loopback-only config (127.0.0.1 endpoints, multicast and
+    gossip scouting off, as ../shared/reference/zenoh.md asks), checked before it is used."""
+    cfg = zenoh_config(mode, listen, connect)
+    assert cfg.get_json("scouting/multicast/enabled") == "false" and cfg.get_json("scouting/gossip/enabled") == "false"
+    assert all(e.startswith("tcp/127.0.0.1:") for e in [*listen, *connect]), (listen, connect)
+    return cfg
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -49,7 +58,7 @@ class Service:
                                      env=None if env is None else dict(os.environ, **env))
         self.client = None
         deadline = time.monotonic() + 60
-        cfg = lambda: zenoh_config("client", [], [self.endpoint])  # noqa: E731
+        cfg = lambda: _loopback_config("client", [], [self.endpoint])  # noqa: E731
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
                 raise RuntimeError(f"service exited: {self.proc.stdout.read()}")
@@ -385,7 +394,7 @@ def test_a_full_worker_sends_the_client_on_to_one_with_room_and_a_client_that_gi
     and its queue full, its BUSY sends the request on to the second. A client whose own timeout ends first
     answers TIMEOUT (not Zenoh's error text as INTERNAL) and cancels the request at the service."""
     svc = Service(workers=2, queue=1)
-    cfg = zenoh_config("client", [], [svc.endpoint])
+    cfg = _loopback_config("client", [], [svc.endpoint])
     clients = [PlannerClient(cfg, discovery_s=2.0) for _ in range(3)]
     try:
         first = min(clients[0].workers())
@@ -438,10 +447,10 @@ def test_a_client_that_gets_no_reply_sends_its_deadline_times_out_and_cancels():
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     k = keys()
     held, cancels = [], []
-    with zenoh.open(zenoh_config("peer", [endpoint], [])) as hub:
+    with zenoh.open(_loopback_config("peer", [endpoint], [])) as hub:
         qa = hub.declare_queryable(k["plan"], held.append)
         sub = hub.declare_subscriber(f"{k['cancel']}/*", lambda s: cancels.append(str(s.key_expr)))
-        client = PlannerClient(zenoh_config("client", [], [endpoint]), discovery_s=0.5)
+        client = PlannerClient(_loopback_config("client", [], [endpoint]), discovery_s=0.5)
         try:
             for bad in (0, -1.0, float("nan"), float("inf"), True):
                 with pytest.raises(ValueError, match="^timeout_s = .*: must be a finite number of seconds > 0"):
@@ -803,7 +812,7 @@ def _serve_via(router: Router, workers: int = 1):
 def _client_via(router: Router, workers: int, seconds: float = 60):
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
-        client = PlannerClient(zenoh_config("client", [], [router.endpoint]), discovery_s=2.0)
+        client = PlannerClient(_loopback_config("client", [], [router.endpoint]), discovery_s=2.0)
         if len(client.workers()) >= workers:
             return client
         client.close()
@@ -856,7 +865,7 @@ def test_the_shared_key_reaches_a_service_with_room():
     watcher = session = None
     try:
         watcher = _client_via(router, 2)  # both services are up and known at the router
-        session = zenoh.open(zenoh_config("client", [], [router.endpoint]))
+        session = zenoh.open(_loopback_config("client", [], [router.endpoint]))
         payload = TASK.read_bytes()
 
         def ask(i):
